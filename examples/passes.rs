@@ -36,6 +36,7 @@ fn main() {
         grid = simd_sph::grid::CellGrid::new(reach);
         grid.plan(&sim.domain, &parts.pos, hmax * 1.1).unwrap();
         grid.sort_and_fill(&mut parts, &mut Vec::new());
+        grid.link(&parts.h, 1.0);
     }
     let p = &parts;
     let n = p.len();

@@ -10,11 +10,14 @@
 //!
 //! Two implementations of the same passes: the scalar reference
 //! (`symmetric_scalar`, `gather_scalar`: sequential, kept as the oracle) and
-//! the lane [`Engine`], which evaluates a against `V::LANES` contiguous b at
-//! once (V = `Real::Lanes`, or the scalar itself) in parallel over the chunks
-//! of a [`Schedule`], bitwise independent of the number of threads.
+//! the lane [`Engine`], in parallel over the chunks of a [`Schedule`],
+//! bitwise independent of the number of threads. The lane engine tests
+//! `V::LANES` contiguous candidates b at once for distance, then packs the
+//! pairs within reach into a queue and evaluates the interaction only on
+//! full lane vectors (a and b gathered per lane, both sides scattered
+//! back), so every lane of the costly pair formula does useful work.
 
-use crate::grid::CellGrid;
+use crate::grid::{CellGrid, Link};
 use crate::lanes::MAX_LANES;
 use crate::real::{Num, Real};
 use crate::schedule::{Schedule, DEFAULT_CHUNK_PARTICLES};
@@ -111,10 +114,9 @@ pub fn symmetric_scalar<T: Real, const D: usize, I: Interaction<T, D>>(
     let n = geo.h.len();
     clear_outputs(out, n);
     let zero = T::splat(Default::default());
-    for &cell in &grid.occupied {
-        let cell = cell as usize;
-        let ra = grid.range(cell);
-        let cc = grid.coords(cell);
+    for (p, &cell) in grid.occupied.iter().enumerate() {
+        let ra = grid.range(cell as usize);
+        let links = grid.half(p);
         for a in ra.clone() {
             let pa = inter.load(|f: &[T]| f[a]);
             let xa: [T; D] = std::array::from_fn(|k| geo.pos[k][a]);
@@ -124,13 +126,11 @@ pub fn symmetric_scalar<T: Real, const D: usize, I: Interaction<T, D>>(
             for b in a + 1..ra.end {
                 pair_into(inter, &pa, &mut acc, xa, ha, [zero; D], geo, b, out);
             }
-            // Other cells of the half stencil.
-            for off in &grid.half_stencil {
-                let Some(nb) = grid.neighbour(cc, *off) else {
-                    continue;
-                };
-                for b in grid.range(nb.cell) {
-                    pair_into(inter, &pa, &mut acc, xa, ha, nb.shift, geo, b, out);
+            // The linked cells.
+            for l in links {
+                let shift = grid.shift(l.image);
+                for b in grid.range(l.cell as usize) {
+                    pair_into(inter, &pa, &mut acc, xa, ha, shift, geo, b, out);
                 }
             }
             add_to_out(out, a, &acc);
@@ -168,6 +168,7 @@ fn pair_into<T: Real, const D: usize, I: Interaction<T, D>>(
 /// One-sided (gather) pass, scalar reference: for each particle of `list`,
 /// the sum over all its neighbours b (itself included) of the a-side
 /// contribution. Only the listed entries of `out` are written (overwritten).
+/// Needs the grid's full links ([`CellGrid::build_full_links`]).
 #[inline(never)]
 pub fn gather_scalar<T: Real, const D: usize, I: Interaction<T, D>>(
     grid: &CellGrid<T, D>,
@@ -176,6 +177,10 @@ pub fn gather_scalar<T: Real, const D: usize, I: Interaction<T, D>>(
     list: &[u32],
     out: &mut [Vec<T>],
 ) {
+    assert!(
+        grid.has_full_links(),
+        "gather pass without the grid's full links"
+    );
     for o in out.iter_mut() {
         o.resize(geo.h.len(), T::splat(Default::default()));
     }
@@ -191,7 +196,8 @@ pub fn gather_scalar<T: Real, const D: usize, I: Interaction<T, D>>(
     }
 }
 
-/// The gather sum of one particle.
+/// The gather sum of one particle: its own cell (itself included) and
+/// every cell linked to it.
 #[inline]
 pub fn gather_one<T: Real, const D: usize, I: Interaction<T, D>>(
     grid: &CellGrid<T, D>,
@@ -202,14 +208,17 @@ pub fn gather_one<T: Real, const D: usize, I: Interaction<T, D>>(
     let pa = inter.load(|f: &[T]| f[a]);
     let xa: [T; D] = std::array::from_fn(|k| geo.pos[k][a]);
     let ha = geo.h[a];
-    let cc = grid.coords(grid.cell_of[a] as usize);
+    let cell = grid.cell_of[a] as usize;
+    let p = grid.occupied_pos[cell] as usize;
     let mut acc = <I::Acc<T> as Accum<T>>::zero();
-    for off in &grid.full_stencil {
-        let Some(nb) = grid.neighbour(cc, *off) else {
-            continue;
-        };
-        for b in grid.range(nb.cell) {
-            let dx: [T; D] = std::array::from_fn(|k| xa[k] - (geo.pos[k][b] + nb.shift[k]));
+    let own = Link {
+        cell: cell as u32,
+        image: 0,
+    };
+    for l in std::iter::once(&own).chain(grid.full(p)) {
+        let shift = grid.shift(l.image);
+        for b in grid.range(l.cell as usize) {
+            let dx: [T; D] = std::array::from_fn(|k| xa[k] - (geo.pos[k][b] + shift[k]));
             let mut r2 = T::splat(Default::default());
             for d in dx {
                 r2 += d * d;
@@ -225,9 +234,10 @@ pub fn gather_one<T: Real, const D: usize, I: Interaction<T, D>>(
 }
 
 // ---------------------------------------------------------------------------
-// The lane engine: the same pairs as the scalar reference, evaluated on
-// `V::LANES` contiguous b at a time, in parallel over the chunks of a
-// `Schedule`, with a result that does not depend on the number of threads.
+// The lane engine: the same pairs as the scalar reference, found V::LANES
+// candidates at a time, queued, and evaluated on full lane vectors, in
+// parallel over the chunks of a `Schedule`, with a result that does not
+// depend on the number of threads.
 // ---------------------------------------------------------------------------
 
 /// `LANES` values of field `f` from `start`; lanes past the end of the array
@@ -244,23 +254,6 @@ fn load_lanes<V: Num>(f: &[V::Scalar], start: usize) -> V {
     }
 }
 
-/// Adds (or maxes) `v` into `s[off..off + LANES]`; masked lanes of `v` hold
-/// the identity (-0 or -inf), so writing them back changes nothing. Only
-/// the lanes inside `s` are written.
-#[inline(always)]
-fn add_lanes<V: Num>(s: &mut [V::Scalar], off: usize, v: V, is_max: bool) {
-    let combine = |old: V| if is_max { old.max(v) } else { old + v };
-    if off + V::LANES <= s.len() {
-        combine(V::load(s, off)).store(s, off);
-    } else {
-        let mut buf = [<V::Scalar as Default>::default(); MAX_LANES];
-        let m = s.len() - off;
-        buf[..m].copy_from_slice(&s[off..]);
-        combine(V::load(&buf, 0)).store(&mut buf, 0);
-        s[off..].copy_from_slice(&buf[..m]);
-    }
-}
-
 #[inline(always)]
 /// Slot k of two sums combined: maximum for `is_max` slots, else sum
 /// (scalars and lanes alike).
@@ -272,176 +265,171 @@ fn combine<V: Num, A: Accum<V>>(k: usize, x: V, y: V) -> V {
     }
 }
 
-/// One block: particle a against the b at `b..b + LANES` (shifted by
-/// `shift`), lanes restricted to `lanes`. Adds a's side into `acc` and
-/// returns b's side with its mask, or `None` when no lane is within reach.
+/// Where a task's sums go: index `i < own_len` is `own[k][i]` (the task's
+/// own particles), a larger one `extra[k][i - own_len]` (its halo buffer,
+/// whose last `MAX_LANES` entries are a sink for sides nobody keeps).
+struct Sinks<'s, 'o, T> {
+    own: &'s mut [&'o mut [T]],
+    extra: &'s mut [Vec<T>],
+    own_len: usize,
+}
+
+impl<T: Real> Sinks<'_, '_, T> {
+    #[inline(always)]
+    fn add<A: Accum<T>>(&mut self, k: usize, i: u32, v: T) {
+        let i = i as usize;
+        let o = if i < self.own_len {
+            &mut self.own[k][i]
+        } else {
+            &mut self.extra[k][i - self.own_len]
+        };
+        *o = combine::<T, A>(k, *o, v);
+    }
+}
+
+/// Pairs within reach waiting to fill one lane vector: the particles, where
+/// each side's sums go, and the separation already computed by the test.
+struct PairQueue<T, const D: usize> {
+    a: [u32; MAX_LANES],
+    b: [u32; MAX_LANES],
+    sink_a: [u32; MAX_LANES],
+    sink_b: [u32; MAX_LANES],
+    dx: [[T; MAX_LANES]; D],
+    r2: [T; MAX_LANES],
+    len: usize,
+}
+
+impl<T: Real, const D: usize> PairQueue<T, D> {
+    fn new() -> Self {
+        let z = T::splat(Default::default());
+        PairQueue {
+            a: [0; MAX_LANES],
+            b: [0; MAX_LANES],
+            sink_a: [0; MAX_LANES],
+            sink_b: [0; MAX_LANES],
+            dx: [[z; MAX_LANES]; D],
+            r2: [z; MAX_LANES],
+            len: 0,
+        }
+    }
+}
+
+/// Evaluates the queued pairs as one lane vector (lanes past `q.len` repeat
+/// the first pair at r = 0 and are not written back) and adds a's sides,
+/// and with `SYM` b's sides, to their sinks.
+#[inline(always)]
+fn flush<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>, const SYM: bool>(
+    inter: &I,
+    q: &mut PairQueue<T, D>,
+    sinks: &mut Sinks<'_, '_, T>,
+) {
+    let count = q.len;
+    if count == 0 {
+        return;
+    }
+    let z = T::splat(Default::default());
+    for l in count..V::LANES {
+        q.a[l] = q.a[0];
+        q.b[l] = q.a[0];
+        for k in 0..D {
+            q.dx[k][l] = z;
+        }
+        q.r2[l] = z;
+    }
+    let pa = inter.load(|f: &[T]| V::gather(f, &q.a));
+    let pb = inter.load(|f: &[T]| V::gather(f, &q.b));
+    let dx: [V; D] = std::array::from_fn(|k| V::load(&q.dx[k], 0));
+    let r2 = V::load(&q.r2, 0);
+    let (fa, fb) = inter.pair(&pa, &pb, dx, r2);
+    let mut buf = [z; MAX_LANES];
+    for k in 0..<I::Acc<V> as Accum<V>>::LEN {
+        fa.get(k).store(&mut buf, 0);
+        for l in 0..count {
+            sinks.add::<I::Acc<T>>(k, q.sink_a[l], buf[l]);
+        }
+        if SYM {
+            fb.get(k).store(&mut buf, 0);
+            for l in 0..count {
+                sinks.add::<I::Acc<T>>(k, q.sink_b[l], buf[l]);
+            }
+        }
+    }
+    q.len = 0;
+}
+
+/// Tests particle a against the candidates `b..end` (`V::LANES` at a time,
+/// shifted by `shift`) and queues the pairs within max(h_a, h_b); b's side
+/// goes to sink `sink_b + (b' - b)` for candidate b'.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn block<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
+fn queue_run<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>, const SYM: bool>(
     inter: &I,
     geo: Geometry<'_, T, D>,
-    pa: &I::P<V>,
-    acc: &mut I::Acc<V>,
+    q: &mut PairQueue<T, D>,
+    sinks: &mut Sinks<'_, '_, T>,
+    a: usize,
+    sink_a: u32,
     xa: [V; D],
     ha: V,
-    shift: [V; D],
-    b: usize,
-    lanes: V::Mask,
-) -> Option<(I::Acc<V>, V::Mask)> {
-    let zero = V::splat(Default::default());
-    let dx: [V; D] = std::array::from_fn(|k| xa[k] - (load_lanes::<V>(&geo.pos[k], b) + shift[k]));
-    let mut r2 = zero;
-    for d in dx {
-        r2 += d * d;
+    shift: [T; D],
+    run: std::ops::Range<usize>,
+    sink_b: u32,
+) {
+    let shift = shift.map(V::splat);
+    let mut b = run.start;
+    let mut tmp_dx = [[T::splat(Default::default()); MAX_LANES]; D];
+    let mut tmp_r2 = [T::splat(Default::default()); MAX_LANES];
+    while b < run.end {
+        let lanes = V::lane_range(0, run.end - b);
+        let dx: [V; D] =
+            std::array::from_fn(|k| xa[k] - (load_lanes::<V>(&geo.pos[k], b) + shift[k]));
+        let mut r2 = V::splat(Default::default());
+        for d in dx {
+            r2 += d * d;
+        }
+        let hm = ha.max(load_lanes::<V>(geo.h, b));
+        let mut bits = V::bitmask(V::and(r2.lt(hm * hm), lanes));
+        if bits != 0 {
+            for k in 0..D {
+                dx[k].store(&mut tmp_dx[k], 0);
+            }
+            r2.store(&mut tmp_r2, 0);
+            while bits != 0 {
+                let l = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let j = q.len;
+                q.a[j] = a as u32;
+                q.b[j] = (b + l) as u32;
+                q.sink_a[j] = sink_a;
+                q.sink_b[j] = sink_b + (b - run.start + l) as u32;
+                for k in 0..D {
+                    q.dx[k][j] = tmp_dx[k][l];
+                }
+                q.r2[j] = tmp_r2[l];
+                q.len = j + 1;
+                if q.len == V::LANES {
+                    flush::<T, V, D, I, SYM>(inter, q, sinks);
+                }
+            }
+        }
+        b += V::LANES;
     }
-    let hm = ha.max(load_lanes::<V>(geo.h, b));
-    let m = V::and(r2.lt(hm * hm), lanes);
-    if !V::any(m) {
-        return None;
-    }
-    let pb = inter.load(|f: &[T]| load_lanes::<V>(f, b));
-    let (fa, fb) = inter.pair(pa, &pb, dx, r2);
-    for k in 0..<I::Acc<V> as Accum<V>>::LEN {
-        let v = V::select(m, fa.get(k), zero);
-        acc.set(k, combine::<V, I::Acc<V>>(k, acc.get(k), v));
-    }
-    Some((fb, m))
 }
 
-/// The reduced a-side sums: lane sums, or lane maxima for `is_max` slots.
-#[inline(always)]
-fn reduce<T: Real, V: Num<Scalar = T>, A: Accum<V>, S: Accum<T>>(acc: &A) -> S {
-    let mut s = S::zero();
-    for k in 0..A::LEN {
-        let v = acc.get(k);
-        s.set(
-            k,
-            if A::is_max(k) {
-                v.reduce_max()
-            } else {
-                v.reduce_add()
-            },
-        );
-    }
-    s
-}
-
-/// b's side of a block, masked lanes set to the identity of their slot.
-#[inline(always)]
-fn b_side<T: Real, V: Num<Scalar = T>, A: Accum<V>>(fb: &A, m: V::Mask, k: usize) -> V {
-    let identity = if A::is_max(k) {
-        V::splat(T::from_f64(f64::NEG_INFINITY))
-    } else {
-        -V::splat(Default::default())
-    };
-    V::select(m, fb.get(k), identity)
-}
-
-/// A neighbouring cell of the half stencil and where its b side goes.
+/// A linked cell (or a run of adjacent ones) and where its b side goes.
 #[derive(Clone, Copy)]
 struct Target<T, const D: usize> {
     start: usize,
     end: usize,
     shift: [T; D],
-    /// Index of the cell's first particle in the sink.
-    offset: usize,
-    /// The sink: the chunk's own output (true) or its halo buffer.
-    own: bool,
-}
-
-/// Symmetric pass for the particles a of one cell (`run.start..cell_end`):
-/// the self pair and the pairs a < b of `run` (the cell, possibly continued
-/// by a neighbour that follows it in memory; a block starting at a, lane 0 =
-/// a masked out of b's side), then the other cells of the half stencil. a's sums stay in
-/// registers and are reduced once; b's are added block by block.
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
-    inter: &I,
-    geo: Geometry<'_, T, D>,
-    run: std::ops::Range<usize>,
-    cell_end: usize,
-    base: usize,
-    targets: &[Target<T, D>],
-    own: &mut [&mut [T]],
-    halo: &mut [Vec<T>],
-) {
-    let len = <I::Acc<V> as Accum<V>>::LEN;
-    let zero = V::splat(Default::default());
-    for a in run.start..cell_end {
-        let pa = inter.load(|f: &[T]| V::splat(f[a]));
-        let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
-        let ha = V::splat(geo.h[a]);
-        let mut acc = <I::Acc<V> as Accum<V>>::zero();
-        let mut b = a;
-        while b < run.end {
-            let count = run.end - b;
-            let lanes = V::lane_range(0, count);
-            if let Some((fb, m)) = block(inter, geo, &pa, &mut acc, xa, ha, [zero; D], b, lanes) {
-                let m = V::and(m, V::lane_range(usize::from(b == a), count));
-                for (k, s) in own.iter_mut().enumerate().take(len) {
-                    add_lanes(
-                        s,
-                        b - base,
-                        b_side::<T, V, _>(&fb, m, k),
-                        I::Acc::<V>::is_max(k),
-                    );
-                }
-            }
-            b += V::LANES;
-        }
-        for t in targets {
-            let shift = t.shift.map(V::splat);
-            let mut b = t.start;
-            while b < t.end {
-                let lanes = V::lane_range(0, t.end - b);
-                if let Some((fb, m)) = block(inter, geo, &pa, &mut acc, xa, ha, shift, b, lanes) {
-                    let off = t.offset + (b - t.start);
-                    for k in 0..len {
-                        let s: &mut [T] = if t.own { own[k] } else { &mut halo[k] };
-                        add_lanes(s, off, b_side::<T, V, _>(&fb, m, k), I::Acc::<V>::is_max(k));
-                    }
-                }
-                b += V::LANES;
-            }
-        }
-        let sums: I::Acc<T> = reduce::<T, V, _, _>(&acc);
-        for (k, s) in own.iter_mut().enumerate().take(len) {
-            let o = &mut s[a - base];
-            *o = combine::<T, I::Acc<T>>(k, *o, sums.get(k));
-        }
-    }
-}
-
-/// Gather sum of one particle on lanes over the neighbour segments of its
-/// cell (see [`merge_targets`]), a's side only.
-#[inline(never)]
-fn gather_lanes<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
-    geo: Geometry<'_, T, D>,
-    inter: &I,
-    segments: &[Target<T, D>],
-    a: usize,
-) -> I::Acc<T> {
-    let pa = inter.load(|f: &[T]| V::splat(f[a]));
-    let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
-    let ha = V::splat(geo.h[a]);
-    let mut acc = <I::Acc<V> as Accum<V>>::zero();
-    for t in segments {
-        let shift = t.shift.map(V::splat);
-        let mut b = t.start;
-        while b < t.end {
-            let lanes = V::lane_range(0, t.end - b);
-            block(inter, geo, &pa, &mut acc, xa, ha, shift, b, lanes);
-            b += V::LANES;
-        }
-    }
-    reduce::<T, V, _, _>(&acc)
+    /// Sink index of the first particle.
+    sink: u32,
 }
 
 /// Sorts the targets by particle index and joins those that continue each
-/// other (same shift, same sink, contiguous there too): Morton order makes
-/// neighbouring cells adjacent in memory often, and one run of blocks over
-/// two cells fills the lanes better than two runs.
+/// other (same shift, contiguous sinks): Morton order makes linked cells
+/// adjacent in memory often, and one run of blocks over two cells fills
+/// the lanes of the distance test better than two runs.
 fn merge_targets<T: Real, const D: usize>(targets: &mut Vec<Target<T, D>>) {
     targets.sort_unstable_by_key(|t| t.start);
     let mut w = 0;
@@ -450,8 +438,7 @@ fn merge_targets<T: Real, const D: usize>(targets: &mut Vec<Target<T, D>>) {
         if w > 0 {
             let last = &mut targets[w - 1];
             if last.end == t.start
-                && last.own == t.own
-                && last.offset + (last.end - last.start) == t.offset
+                && last.sink as usize + (last.end - last.start) == t.sink as usize
                 && last.shift == t.shift
             {
                 last.end = t.end;
@@ -462,32 +449,6 @@ fn merge_targets<T: Real, const D: usize>(targets: &mut Vec<Target<T, D>>) {
         w += 1;
     }
     targets.truncate(w);
-}
-
-/// The non-empty cells of `stencil` around `cell` as targets (offset = start).
-fn stencil_targets<T: Real, const D: usize>(
-    grid: &CellGrid<T, D>,
-    cell: usize,
-    stencil: &[[i32; D]],
-    targets: &mut Vec<Target<T, D>>,
-) {
-    targets.clear();
-    let cc = grid.coords(cell);
-    for off in stencil {
-        let Some(nb) = grid.neighbour(cc, *off) else {
-            continue;
-        };
-        let r = grid.range(nb.cell);
-        if !r.is_empty() {
-            targets.push(Target {
-                start: r.start,
-                end: r.end,
-                shift: nb.shift,
-                offset: r.start,
-                own: true,
-            });
-        }
-    }
 }
 
 /// `v` cut into the consecutive pieces `bounds` (which cover it in order).
@@ -501,6 +462,10 @@ fn split_ranges<'a, T>(mut v: &'a mut [T], bounds: &[(u32, u32)]) -> Vec<&'a mut
     pieces
 }
 
+/// Particles of a gather list per task (fixed, so the split does not depend
+/// on the number of threads; the sums do not depend on it anyway).
+const GATHER_PIECE: usize = 256;
+
 /// The lane engine with its schedule and scratch buffers (reused between
 /// passes, so a step allocates nothing once the buffers have grown).
 ///
@@ -513,7 +478,7 @@ pub struct Engine<T> {
     /// The chunks and halos of the symmetric pass.
     pub schedule: Schedule,
     halo_buf: Vec<Vec<Vec<T>>>,
-    gather_buf: Vec<T>,
+    gather_buf: Vec<Vec<T>>,
 }
 
 impl<T: Real> Engine<T> {
@@ -528,10 +493,11 @@ impl<T: Real> Engine<T> {
 
     /// Symmetric pass on lanes of `V` (same meaning as [`symmetric_scalar`]).
     ///
-    /// Phase 1, one task per chunk: all cell pairs of the chunk's cells, b's
-    /// side written to the chunk's own output or to its halo buffer (cells
-    /// of other chunks). Phase 2, one task per chunk: add the halo buffers
-    /// of the other chunks that hold this chunk's cells, in chunk order.
+    /// Phase 1, one task per chunk: all pairs of the chunk's cells and
+    /// their links, b's side written to the chunk's own output or to its
+    /// halo buffer (cells of other chunks). Phase 2, one task per chunk:
+    /// add the halo buffers of the other chunks that hold this chunk's
+    /// cells, in chunk order.
     #[inline(never)]
     pub fn symmetric<V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
         &mut self,
@@ -574,43 +540,87 @@ impl<T: Real> Engine<T> {
                     s.fill(zero);
                 }
                 let base = sched.chunk_range[x].0 as usize;
+                let own_len = (sched.chunk_range[x].1 - sched.chunk_range[x].0) as usize;
+                let trash = (own_len + halo_len) as u32;
+                let mut sinks = Sinks {
+                    own,
+                    extra: hb,
+                    own_len,
+                };
+                let mut q = PairQueue::<T, D>::new();
                 let (c0, c1) = sched.chunk_cells[x];
-                let mut targets = Vec::with_capacity(grid.half_stencil.len());
-                for &cell in &grid.occupied[c0 as usize..c1 as usize] {
-                    let cell = cell as usize;
-                    stencil_targets(grid, cell, &grid.half_stencil, &mut targets);
-                    for t in targets.iter_mut() {
-                        let nb = grid.cell_of[t.start] as usize;
-                        if sched.chunk_of_cell[nb] == x as u32 {
-                            t.offset = t.start - base;
+                let mut targets = Vec::with_capacity(16);
+                for p in c0 as usize..c1 as usize {
+                    let cell = grid.occupied[p] as usize;
+                    targets.clear();
+                    for l in grid.half(p) {
+                        let r = grid.range(l.cell as usize);
+                        let sink = if sched.chunk_of_cell[l.cell as usize] == x as u32 {
+                            r.start - base
                         } else {
-                            let i = halo.cells.binary_search(&(nb as u32)).unwrap();
-                            (t.own, t.offset) = (false, halo.offset[i] as usize);
-                        }
+                            let i = halo.cells.binary_search(&l.cell).unwrap();
+                            own_len + halo.offset[i] as usize
+                        };
+                        targets.push(Target {
+                            start: r.start,
+                            end: r.end,
+                            shift: grid.shift(l.image),
+                            sink: sink as u32,
+                        });
                     }
                     merge_targets(&mut targets);
-                    // The cell's own pairs a < b continue into a target that
-                    // follows it in memory, unshifted and in the own output.
                     let range = grid.range(cell);
-                    let mut self_end = range.end;
-                    let zero_shift = [T::splat(Default::default()); D];
-                    if let Some(i) = targets
-                        .iter()
-                        .position(|t| t.start == range.end && t.own && t.shift == zero_shift)
-                    {
-                        self_end = targets.remove(i).end;
+                    let no_shift = [zero; D];
+                    for a in range.clone() {
+                        let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
+                        let ha = V::splat(geo.h[a]);
+                        let sink_a = (a - base) as u32;
+                        // The self term, b's side to the trash.
+                        let j = q.len;
+                        q.a[j] = a as u32;
+                        q.b[j] = a as u32;
+                        q.sink_a[j] = sink_a;
+                        q.sink_b[j] = trash;
+                        for k in 0..D {
+                            q.dx[k][j] = zero;
+                        }
+                        q.r2[j] = zero;
+                        q.len = j + 1;
+                        if q.len == V::LANES {
+                            flush::<T, V, D, I, true>(inter, &mut q, &mut sinks);
+                        }
+                        // Same cell, b > a.
+                        queue_run::<T, V, D, I, true>(
+                            inter,
+                            geo,
+                            &mut q,
+                            &mut sinks,
+                            a,
+                            sink_a,
+                            xa,
+                            ha,
+                            no_shift,
+                            a + 1..range.end,
+                            sink_a + 1,
+                        );
+                        for t in &targets {
+                            queue_run::<T, V, D, I, true>(
+                                inter,
+                                geo,
+                                &mut q,
+                                &mut sinks,
+                                a,
+                                sink_a,
+                                xa,
+                                ha,
+                                t.shift,
+                                t.start..t.end,
+                                t.sink,
+                            );
+                        }
                     }
-                    symmetric_cell::<T, V, D, I>(
-                        inter,
-                        geo,
-                        range.start..self_end,
-                        range.end,
-                        base,
-                        &targets,
-                        own,
-                        hb,
-                    );
                 }
+                flush::<T, V, D, I, true>(inter, &mut q, &mut sinks);
             });
         let halo_buf = &self.halo_buf;
         pieces.par_chunks_mut(len).enumerate().for_each(|(y, own)| {
@@ -631,7 +641,7 @@ impl<T: Real> Engine<T> {
     }
 
     /// Gather pass on lanes of `V` (same meaning as [`gather_scalar`]), in
-    /// parallel over `list`.
+    /// parallel over pieces of `list`. Needs the grid's full links.
     #[inline(never)]
     pub fn gather<V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
         &mut self,
@@ -641,35 +651,98 @@ impl<T: Real> Engine<T> {
         list: &[u32],
         out: &mut [Vec<T>],
     ) {
+        assert!(
+            grid.has_full_links(),
+            "gather pass without the grid's full links"
+        );
         let len = <I::Acc<T> as Accum<T>>::LEN;
         let zero = T::splat(Default::default());
         for o in out.iter_mut() {
             o.resize(geo.h.len(), zero);
         }
-        self.gather_buf.clear();
-        self.gather_buf.resize(list.len() * len, zero);
-        self.gather_buf
+        self.gather_buf.resize_with(len, Vec::new);
+        for g in self.gather_buf.iter_mut() {
+            g.clear();
+            g.resize(list.len(), zero);
+        }
+        let pieces = list.len().div_ceil(GATHER_PIECE);
+        let bounds: Vec<(u32, u32)> = (0..pieces)
+            .map(|i| {
+                (
+                    (i * GATHER_PIECE) as u32,
+                    ((i + 1) * GATHER_PIECE).min(list.len()) as u32,
+                )
+            })
+            .collect();
+        let mut slots: Vec<_> = self
+            .gather_buf
+            .iter_mut()
+            .map(|o| split_ranges(o, &bounds).into_iter())
+            .collect();
+        let mut parts: Vec<&mut [T]> = Vec::with_capacity(pieces * len);
+        for _ in 0..pieces {
+            parts.extend(slots.iter_mut().map(|s| s.next().unwrap()));
+        }
+        parts
             .par_chunks_mut(len)
-            .zip(list.par_iter())
-            .with_min_len(64)
-            .for_each_init(
-                || (usize::MAX, Vec::new()),
-                |(cell, segments), (s, &a)| {
-                    let c = grid.cell_of[a as usize] as usize;
-                    if c != *cell {
-                        stencil_targets(grid, c, &grid.full_stencil, segments);
-                        merge_targets(segments);
-                        *cell = c;
+            .zip(bounds.par_iter())
+            .for_each(|(own, &(j0, j1))| {
+                let own_len = (j1 - j0) as usize;
+                let mut none: [Vec<T>; 0] = [];
+                let mut sinks = Sinks {
+                    own,
+                    extra: &mut none,
+                    own_len,
+                };
+                let mut q = PairQueue::<T, D>::new();
+                let mut targets: Vec<Target<T, D>> = Vec::with_capacity(32);
+                let mut last_cell = usize::MAX;
+                for j in j0 as usize..j1 as usize {
+                    let a = list[j] as usize;
+                    let cell = grid.cell_of[a] as usize;
+                    if cell != last_cell {
+                        last_cell = cell;
+                        targets.clear();
+                        let p = grid.occupied_pos[cell] as usize;
+                        let own = Link {
+                            cell: cell as u32,
+                            image: 0,
+                        };
+                        for l in std::iter::once(&own).chain(grid.full(p)) {
+                            let r = grid.range(l.cell as usize);
+                            targets.push(Target {
+                                start: r.start,
+                                end: r.end,
+                                shift: grid.shift(l.image),
+                                sink: r.start as u32,
+                            });
+                        }
+                        merge_targets(&mut targets);
                     }
-                    let acc = gather_lanes::<T, V, D, I>(geo, inter, segments, a as usize);
-                    for (k, x) in s.iter_mut().enumerate() {
-                        *x = acc.get(k);
+                    let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
+                    let ha = V::splat(geo.h[a]);
+                    let sink_a = (j - j0 as usize) as u32;
+                    for t in &targets {
+                        queue_run::<T, V, D, I, false>(
+                            inter,
+                            geo,
+                            &mut q,
+                            &mut sinks,
+                            a,
+                            sink_a,
+                            xa,
+                            ha,
+                            t.shift,
+                            t.start..t.end,
+                            t.sink,
+                        );
                     }
-                },
-            );
+                }
+                flush::<T, V, D, I, false>(inter, &mut q, &mut sinks);
+            });
         for (j, &a) in list.iter().enumerate() {
             for (k, o) in out.iter_mut().enumerate().take(len) {
-                o[a as usize] = self.gather_buf[j * len + k];
+                o[a as usize] = self.gather_buf[k][j];
             }
         }
     }

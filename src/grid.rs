@@ -1,6 +1,17 @@
-//! The cell grid: cells at least one support radius wide (or 1/k of it with a
-//! stencil of k cells), each a contiguous range of the Morton-sorted
-//! particles, and the stencils of neighbouring cells.
+//! The cell grid: cells sized from the typical support radius, each a
+//! contiguous range of the Morton-sorted particles, and per cell the links
+//! to the neighbouring cells its particles can reach.
+//!
+//! Each cell has its own reach (a margin times the largest h of its
+//! particles), so the cost per particle does not depend on how widely h
+//! varies: a cold particle beside a hot bubble is handed the candidates
+//! of its own h, and the few large-h particles reach further through a
+//! wider, distance-pruned stencil of their own cell. A pair of cells (A, B)
+//! is linked from the one with the larger reach (ties: the larger index;
+//! a cell and its own periodic image: the half-stencil offset), when the
+//! nearest points of the two cells are closer than that reach, so every
+//! pair of particles within max(h_a, h_b) is in exactly one linked cell
+//! pair (or in one cell).
 
 use crate::domain::Domain;
 use crate::error::{Error, Result};
@@ -17,6 +28,25 @@ pub struct Neighbour<T, const D: usize> {
     pub cell: usize,
     /// Periodic image shift (zero on open axes and inside the box).
     pub shift: [T; D],
+    /// The shift as an image code (see [`Link`]).
+    pub image: u32,
+}
+
+/// A link from one cell to a neighbouring cell: its linear index and the
+/// periodic image, two bits per axis (0: no shift, 1: -L, 2: +L), which
+/// [`CellGrid::shift`] turns into the shift of its positions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Link {
+    /// Linear index of the neighbouring cell.
+    pub cell: u32,
+    /// Periodic image code.
+    pub image: u32,
+}
+
+/// The same image seen from the other cell (-L and +L swapped per axis).
+#[inline]
+pub fn inverse_image(image: u32) -> u32 {
+    ((image & 0x5555_5555) << 1) | ((image >> 1) & 0x5555_5555)
 }
 
 /// Cell geometry plus the particle range of every cell.
@@ -31,22 +61,38 @@ pub struct CellGrid<T: Real, const D: usize> {
     inv_cell_size: [T; D],
     periodic: [bool; D],
     box_len: [T; D],
-    /// Largest support radius h the grid serves (pairs up to this distance
-    /// are inside the stencil).
+    /// The support radius the cells were sized for (`plan`).
     pub support: T,
-    /// Cells per support radius: the stencil reaches this many cells each way.
+    /// Cells per support radius of `plan`.
     pub reach: usize,
+    /// Per linear cell: the largest h its links serve (a margin times the
+    /// largest h of its particles when linked; 0 for empty cells). A
+    /// particle whose h grows to this needs new links.
+    pub cell_reach: Vec<T>,
+    /// Position of every linear cell in `occupied` (`u32::MAX` if empty).
+    pub occupied_pos: Vec<u32>,
+    /// Per occupied cell (position in `occupied`), its half links:
+    /// `half_links[half_start[p]..half_start[p + 1]]`. Each unordered pair
+    /// of distinct (cell, image) is linked from exactly one side.
+    pub half_start: Vec<u32>,
+    /// See `half_start`.
+    pub half_links: Vec<Link>,
+    /// Per occupied cell, all its links (its half links and the half links
+    /// of other cells to it, inverted): `full_links[full_start[p]..
+    /// full_start[p + 1]]`; built on demand by [`CellGrid::build_full_links`].
+    pub full_start: Vec<u32>,
+    /// See `full_start`.
+    pub full_links: Vec<Link>,
+    /// Set anew (unique over all grids) by every `link`: what a schedule
+    /// was planned for.
+    pub generation: u64,
+    full_built: bool,
     /// `cell_start[c]..cell_end[c]` are the particles of cell c (linear index).
     pub cell_start: Vec<u32>,
     /// One past the last particle of each cell.
     pub cell_end: Vec<u32>,
     /// Non-empty cells in Morton order: the engine's visiting order.
     pub occupied: Vec<u32>,
-    /// Offsets of half the neighbouring cells (self excluded): each unordered
-    /// pair of distinct cells is reached from exactly one side.
-    pub half_stencil: Vec<[i32; D]>,
-    /// Offsets of all neighbouring cells, self included.
-    pub full_stencil: Vec<[i32; D]>,
     /// Linear cell index of every particle, in the sorted order.
     pub cell_of: Vec<u32>,
     keys: Vec<u64>,
@@ -59,7 +105,6 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// An empty grid; `plan` sizes it.
     pub fn new(reach: usize) -> Self {
         let z = T::splat(Default::default());
-        let (half_stencil, full_stencil) = stencils::<D>(reach.max(1));
         CellGrid {
             dims: [1; D],
             origin: [z; D],
@@ -72,8 +117,14 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             cell_start: Vec::new(),
             cell_end: Vec::new(),
             occupied: Vec::new(),
-            half_stencil,
-            full_stencil,
+            cell_reach: Vec::new(),
+            occupied_pos: Vec::new(),
+            half_start: Vec::new(),
+            half_links: Vec::new(),
+            full_start: Vec::new(),
+            full_links: Vec::new(),
+            generation: 0,
+            full_built: false,
             cell_of: Vec::new(),
             keys: Vec::new(),
             pairs: Vec::new(),
@@ -202,6 +253,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     pub fn neighbour(&self, c: [u32; D], offset: [i32; D]) -> Option<Neighbour<T, D>> {
         let mut shift = [T::splat(Default::default()); D];
         let mut nc = [0u32; D];
+        let mut image = 0u32;
         for a in 0..D {
             let n = self.dims[a] as i64;
             let mut x = c[a] as i64 + offset[a] as i64;
@@ -212,9 +264,16 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                 if x < 0 {
                     x += n;
                     shift[a] = -self.box_len[a];
+                    image |= 1 << (2 * a);
                 } else {
                     x -= n;
                     shift[a] = self.box_len[a];
+                    image |= 2 << (2 * a);
+                }
+                if !(0..n).contains(&x) {
+                    // More than one box length away: never within reach
+                    // (links reach at most half a periodic box).
+                    return None;
                 }
             }
             nc[a] = x as u32;
@@ -222,7 +281,216 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         Some(Neighbour {
             cell: self.linear(nc),
             shift,
+            image,
         })
+    }
+
+    /// The position shift of a periodic image code (see [`Link`]).
+    #[inline]
+    pub fn shift(&self, image: u32) -> [T; D] {
+        std::array::from_fn(|a| match (image >> (2 * a)) & 3 {
+            1 => -self.box_len[a],
+            2 => self.box_len[a],
+            _ => T::splat(Default::default()),
+        })
+    }
+
+    /// Links every occupied cell to the cells its particles can reach: each
+    /// cell serves h up to `margin` times the largest h of its particles
+    /// (capped at half the shortest periodic box length), and a cell pair is
+    /// linked when its nearest points are closer than the larger of the two
+    /// reaches. Call after `sort_and_fill` (and again when an h outgrows its
+    /// cell's reach; the cells and the order stay as they are). `h` is in
+    /// the sorted order.
+    pub fn link(&mut self, h: &[T], margin: f64) {
+        let total: usize = self.dims.iter().product();
+        let mut limit = f64::INFINITY;
+        for a in 0..D {
+            if self.periodic[a] {
+                limit = limit.min(0.5 * self.box_len[a].to_f64());
+            }
+        }
+        let z = T::splat(Default::default());
+        let mut reach = std::mem::take(&mut self.cell_reach);
+        reach.clear();
+        reach.resize(total, z);
+        let mut pos = std::mem::take(&mut self.occupied_pos);
+        pos.clear();
+        pos.resize(total, u32::MAX);
+        for (p, &c) in self.occupied.iter().enumerate() {
+            let r = self.range(c as usize);
+            let hmax = h[r].iter().fold(z, |m, &x| m.max(x)).to_f64();
+            reach[c as usize] = T::from_f64((hmax * margin).min(limit));
+            pos[c as usize] = p as u32;
+        }
+        self.cell_reach = reach;
+        self.occupied_pos = pos;
+        // Count, then fill: the same links in the same order for any split.
+        let mut start = std::mem::take(&mut self.half_start);
+        let mut links = std::mem::take(&mut self.half_links);
+        let grid = &*self;
+        grid.occupied
+            .par_iter()
+            .with_min_len(1024)
+            .map(|&c| {
+                let mut k = 0u32;
+                grid.half_links_of(c as usize, |_| k += 1);
+                k
+            })
+            .collect_into_vec(&mut start);
+        let mut sum = 0u32;
+        for s in start.iter_mut() {
+            let k = *s;
+            *s = sum;
+            sum += k;
+        }
+        start.push(sum);
+        links.clear();
+        links.resize(sum as usize, Link { cell: 0, image: 0 });
+        let pieces = split_by_offsets(&mut links, &start);
+        pieces
+            .into_par_iter()
+            .zip(grid.occupied.par_iter())
+            .with_min_len(1024)
+            .for_each(|(out, &c)| {
+                let mut k = 0;
+                grid.half_links_of(c as usize, |l| {
+                    out[k] = l;
+                    k += 1;
+                });
+            });
+        self.half_start = start;
+        self.half_links = links;
+        // Unique over all grids, so a schedule never mistakes another
+        // grid's links for the ones it was planned for.
+        static GENERATION: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        self.generation = GENERATION.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.full_built = false;
+        self.build_full_links();
+    }
+
+    /// Calls `f` with every half link of occupied cell `cell`: the cells B
+    /// (with image) whose nearest point is closer than this cell's reach R,
+    /// and that come after it in the order (R, cell index) or are its own
+    /// image at a half-stencil offset.
+    fn half_links_of(&self, cell: usize, mut f: impl FnMut(Link)) {
+        let r = self.cell_reach[cell].to_f64();
+        let key = (r, cell);
+        let cc = self.coords(cell);
+        // Offsets per axis: enough cells to cover r, plus a slack of 1e-3
+        // cell for the rounding of positions to cells.
+        let slack = 1e-3;
+        let k: [i32; D] = std::array::from_fn(|a| {
+            let k = (r / self.cell_size[a].to_f64() + slack).ceil() as i64;
+            k.clamp(1, self.dims[a] as i64) as i32
+        });
+        let mut count = [0usize; D];
+        let mut total = 1usize;
+        for a in 0..D {
+            count[a] = 2 * k[a] as usize + 1;
+            total *= count[a];
+        }
+        for l in 0..total {
+            let mut rest = l;
+            let off: [i32; D] = std::array::from_fn(|a| {
+                let v = (rest % count[a]) as i32 - k[a];
+                rest /= count[a];
+                v
+            });
+            if off.iter().all(|&o| o == 0) {
+                continue;
+            }
+            // Nearest points of the two cells: (|o| - 1) cells apart per axis.
+            let mut d2 = 0.0;
+            for a in 0..D {
+                let gap =
+                    ((off[a].abs() as f64 - 1.0 - slack).max(0.0)) * self.cell_size[a].to_f64();
+                d2 += gap * gap;
+            }
+            if d2 >= r * r {
+                continue;
+            }
+            let Some(nb) = self.neighbour(cc, off) else {
+                continue;
+            };
+            if self.cell_start[nb.cell] == self.cell_end[nb.cell] {
+                continue;
+            }
+            let other = (self.cell_reach[nb.cell].to_f64(), nb.cell);
+            let mine = if nb.cell == cell {
+                // Its own image: one of the two opposite offsets.
+                off.iter().rev().find(|&&v| v != 0).is_some_and(|&v| v > 0)
+            } else {
+                other < key
+            };
+            if mine {
+                f(Link {
+                    cell: nb.cell as u32,
+                    image: nb.image,
+                });
+            }
+        }
+    }
+
+    /// Builds `full_links` (every cell's links in both directions) from the
+    /// half links, unless they are already built for this `link`.
+    pub fn build_full_links(&mut self) {
+        if self.full_built {
+            return;
+        }
+        let cells = self.occupied.len();
+        let mut start = std::mem::take(&mut self.full_start);
+        start.clear();
+        start.resize(cells + 1, 0);
+        for p in 0..cells {
+            start[p + 1] += self.half_start[p + 1] - self.half_start[p];
+            for l in &self.half_links[self.half_start[p] as usize..self.half_start[p + 1] as usize]
+            {
+                start[self.occupied_pos[l.cell as usize] as usize + 1] += 1;
+            }
+        }
+        for p in 0..cells {
+            start[p + 1] += start[p];
+        }
+        let mut fill: Vec<u32> = start[..cells].to_vec();
+        let mut links = std::mem::take(&mut self.full_links);
+        links.clear();
+        links.resize(start[cells] as usize, Link { cell: 0, image: 0 });
+        for p in 0..cells {
+            let from = self.occupied[p];
+            for l in &self.half_links[self.half_start[p] as usize..self.half_start[p + 1] as usize]
+            {
+                links[fill[p] as usize] = *l;
+                fill[p] += 1;
+                let q = self.occupied_pos[l.cell as usize] as usize;
+                links[fill[q] as usize] = Link {
+                    cell: from,
+                    image: inverse_image(l.image),
+                };
+                fill[q] += 1;
+            }
+        }
+        self.full_start = start;
+        self.full_links = links;
+        self.full_built = true;
+    }
+
+    /// Whether `full_links` belong to the current links.
+    pub fn has_full_links(&self) -> bool {
+        self.full_built
+    }
+
+    /// Half links of the occupied cell at position `p` of `occupied`.
+    #[inline]
+    pub fn half(&self, p: usize) -> &[Link] {
+        &self.half_links[self.half_start[p] as usize..self.half_start[p + 1] as usize]
+    }
+
+    /// All links of the occupied cell at position `p` (after `build_full_links`).
+    #[inline]
+    pub fn full(&self, p: usize) -> &[Link] {
+        debug_assert!(self.full_built, "full links not built");
+        &self.full_links[self.full_start[p] as usize..self.full_start[p + 1] as usize]
     }
 
     /// Sorts the particles into Morton order of their cells (one gather per
@@ -305,28 +573,15 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     }
 }
 
-/// Half and full stencils of reach k: offsets in [-k, k]^D; the half one
-/// holds the offsets whose last non-zero component is positive.
-fn stencils<const D: usize>(k: usize) -> (Vec<[i32; D]>, Vec<[i32; D]>) {
-    let k = k as i32;
-    let side = (2 * k + 1) as usize;
-    let total = side.pow(D as u32);
-    let mut full = Vec::with_capacity(total);
-    for l in 0..total {
-        let mut r = l;
-        let o: [i32; D] = std::array::from_fn(|_| {
-            let v = (r % side) as i32 - k;
-            r /= side;
-            v
-        });
-        full.push(o);
+/// `v` cut at the consecutive `offsets` (`offsets[i]..offsets[i + 1]`).
+fn split_by_offsets<'a, X>(mut v: &'a mut [X], offsets: &[u32]) -> Vec<&'a mut [X]> {
+    let mut pieces = Vec::with_capacity(offsets.len().saturating_sub(1));
+    for w in offsets.windows(2) {
+        let (head, tail) = std::mem::take(&mut v).split_at_mut((w[1] - w[0]) as usize);
+        pieces.push(head);
+        v = tail;
     }
-    let half = full
-        .iter()
-        .copied()
-        .filter(|o| o.iter().rev().find(|&&v| v != 0).is_some_and(|&v| v > 0))
-        .collect();
-    (half, full)
+    pieces
 }
 
 #[cfg(test)]
@@ -334,14 +589,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn half_stencil_is_half() {
-        let (h, f) = stencils::<2>(1);
-        assert_eq!((h.len(), f.len()), (4, 9));
-        let (h, f) = stencils::<3>(2);
-        assert_eq!((h.len(), f.len()), (62, 125));
-        for o in &h {
-            let neg: [i32; 3] = std::array::from_fn(|a| -o[a]);
-            assert!(!h.contains(&neg));
-        }
+    fn inverse_image_swaps_minus_and_plus() {
+        // axis 0: -L, axis 1: none, axis 2: +L
+        let img = 1 | (2 << 4);
+        assert_eq!(inverse_image(img), 2 | (1 << 4));
+        assert_eq!(inverse_image(inverse_image(img)), img);
+        assert_eq!(inverse_image(0), 0);
     }
 }

@@ -138,6 +138,7 @@ pub fn at_particles<T: Real, const D: usize>(
     let mut grid = CellGrid::new(1);
     grid.plan(domain, &q.pos, h_max * T::from_f64(1.0001))?;
     grid.sort_and_fill(&mut q, &mut Vec::new());
+    grid.link(&q.h, 1.0);
     let sorted: Vec<T> = q.id.iter().map(|&i| field[i as usize]).collect();
     let inter = Interpolate {
         field: &sorted,

@@ -97,6 +97,10 @@ macro_rules! lanes_num {
                 m.any()
             }
             #[inline(always)]
+            fn bitmask(m: $v) -> u32 {
+                m.to_bitmask()
+            }
+            #[inline(always)]
             fn rsqrt(self) -> Self {
                 FastRsqrt::fast_rsqrt(self)
             }

@@ -61,6 +61,18 @@ pub trait Num:
     fn lane_range(lo: usize, hi: usize) -> Self::Mask;
     /// Whether any lane of `m` is set (lets the engine skip empty blocks).
     fn any(m: Self::Mask) -> bool;
+    /// The mask as bits, lane i in bit i (the engine compacts the pairs
+    /// within reach into full lane vectors with it).
+    fn bitmask(m: Self::Mask) -> u32;
+    /// Lane i from `s[idx[i]]` (`idx` holds at least `LANES` indices into `s`).
+    #[inline(always)]
+    fn gather(s: &[Self::Scalar], idx: &[u32]) -> Self {
+        let mut buf = [<Self::Scalar as Default>::default(); crate::lanes::MAX_LANES];
+        for (b, &i) in buf.iter_mut().zip(&idx[..Self::LANES]) {
+            *b = s[i as usize];
+        }
+        Self::load(&buf, 0)
+    }
     /// 1 / sqrt(self): exact on scalars and f64 lanes; on f32 lanes the
     /// hardware estimate refined by one Newton step (relative error ~1e-7,
     /// one multiply chain instead of a square root and a division).
@@ -175,6 +187,14 @@ macro_rules! scalar_num {
             #[inline(always)]
             fn any(m: bool) -> bool {
                 m
+            }
+            #[inline(always)]
+            fn bitmask(m: bool) -> u32 {
+                u32::from(m)
+            }
+            #[inline(always)]
+            fn gather(s: &[$t], idx: &[u32]) -> Self {
+                s[idx[0] as usize]
             }
         }
 

@@ -1,7 +1,11 @@
 //! The parallel schedule of the symmetric pass: chunks and their halos.
 //!
-//! A chunk is an aligned Morton block of 2^k cells per axis, hence a
-//! contiguous range of the sorted particles, which one task owns. Its cells'
+//! A chunk is a run of consecutive occupied cells in Morton order, hence a
+//! contiguous range of the sorted particles and a compact piece of space,
+//! which one task owns. The runs are cut so that every chunk holds about
+//! the same pair-test work (particles times the candidates of their
+//! cell's links), not the same number of particles: around a hot bubble a
+//! few cells with wide links cost as much as many ordinary ones. Its cells'
 //! half stencils also reach cells of other chunks (the halo); b's side for
 //! those goes to a buffer of the chunk and is added to the owner afterwards,
 //! chunk by chunk in index order. No two tasks write the same memory, so no
@@ -10,13 +14,13 @@
 //! The chunk size depends on the grid only (never on the thread count).
 
 use crate::grid::CellGrid;
-use crate::morton;
 use crate::real::Real;
 use rayon::prelude::*;
 
-/// Particles per chunk aimed at: large enough that the halo (about 2/2^k of
-/// the chunk per axis) stays small, small enough for many tasks per thread.
-pub const DEFAULT_CHUNK_PARTICLES: usize = 4096;
+/// Particles per chunk aimed at (on average; chunks are cut by work):
+/// large enough that the halo stays small, small enough for several
+/// tasks per thread at 16k particles.
+pub const DEFAULT_CHUNK_PARTICLES: usize = 1024;
 
 /// The halo of one chunk: cells of other chunks its half stencils reach.
 #[derive(Debug, Clone, Default)]
@@ -31,11 +35,9 @@ pub struct Halo {
 /// Chunks, halos and the order in which halo buffers are added.
 #[derive(Debug, Clone, Default)]
 pub struct Schedule {
-    /// Particles per chunk aimed at (chunks are 2^k cells per axis, the k
-    /// nearest this at the mean cell occupancy, on a log scale).
+    /// Particles per chunk aimed at on average: the number of chunks is
+    /// N / this (at least 1); each gets an equal share of the work.
     pub chunk_particles: usize,
-    /// Cells per chunk side of the last plan, as log2.
-    pub chunk_log2: u32,
     /// Per chunk, its cells as a range of positions in `CellGrid::occupied`.
     pub chunk_cells: Vec<(u32, u32)>,
     /// Per chunk, its particle index range.
@@ -47,9 +49,9 @@ pub struct Schedule {
     /// Per chunk y, the halo entries (chunk x, index in x's halo) that are
     /// cells of y, x ascending: the order phase 2 adds them in.
     pub incoming: Vec<Vec<(u32, u32)>>,
-    /// What the plan was made for: dims, then per occupied cell its index
-    /// and end (the density and force passes of a step share one grid).
-    planned_for: Vec<u32>,
+    /// The grid links the plan was made for (`CellGrid::generation`) and
+    /// the chunk size (the density and force passes of a step share them).
+    planned_for: (u64, usize),
 }
 
 impl Schedule {
@@ -61,20 +63,10 @@ impl Schedule {
         }
     }
 
-    /// Plans for `grid` unless the last plan was made for the same cells (of
-    /// a grid of the same box and stencil) and chunk size.
+    /// Plans for `grid` unless the last plan was made for the same links
+    /// and chunk size.
     pub fn plan_if_changed<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, n: usize) {
-        let same = self.planned_for.len() == D + 1 + 2 * grid.occupied.len()
-            && self.planned_for[0] as usize == self.chunk_particles
-            && self.planned_for[1..=D]
-                .iter()
-                .zip(&grid.dims)
-                .all(|(&a, &b)| a as usize == b)
-            && self.planned_for[D + 1..]
-                .chunks_exact(2)
-                .zip(&grid.occupied)
-                .all(|(p, &c)| p[0] == c && p[1] == grid.cell_end[c as usize]);
-        if !same {
+        if self.planned_for != (grid.generation, self.chunk_particles) {
             self.plan(grid, n);
         }
     }
@@ -82,37 +74,40 @@ impl Schedule {
     /// Cuts the occupied cells of `grid` (for `n` particles) into chunks and
     /// finds their halos.
     pub fn plan<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, n: usize) {
-        self.planned_for.clear();
-        self.planned_for.push(self.chunk_particles as u32);
-        self.planned_for.extend(grid.dims.iter().map(|&d| d as u32));
-        for &c in &grid.occupied {
-            self.planned_for.extend([c, grid.cell_end[c as usize]]);
-        }
-        let cells = grid.occupied.len().max(1);
-        let per_cell = n as f64 / cells as f64;
-        // The k whose chunk size is nearest the target on a log scale.
-        let ratio = self.chunk_particles as f64 / per_cell.max(1e-9);
-        let k = (ratio.max(1.0).log2() / D as f64).round().min(20.0) as u32;
-        self.chunk_log2 = k;
-        let shift = k as usize * D;
+        self.planned_for = (grid.generation, self.chunk_particles);
+        // Work of a cell: its particles times the candidates they test
+        // (their own cell and the linked cells), plus one per particle.
+        let cost = |p: usize| -> u64 {
+            let m = grid.range(grid.occupied[p] as usize).len() as u64;
+            let others: u64 = grid
+                .half(p)
+                .iter()
+                .map(|l| grid.range(l.cell as usize).len() as u64)
+                .sum();
+            m * (m + others) + m
+        };
+        let total_cost: u64 = (0..grid.occupied.len()).map(cost).sum();
+        let chunks = n.div_ceil(self.chunk_particles).max(1) as u64;
         self.chunk_cells.clear();
         self.chunk_range.clear();
         let total: usize = grid.dims.iter().product();
         self.chunk_of_cell.clear();
         self.chunk_of_cell.resize(total, u32::MAX);
-        let mut last_key = u64::MAX;
+        // Chunk x ends at the first cell where the running cost reaches
+        // (x + 1) / chunks of the total.
+        let mut done = 0u64;
         for (p, &cell) in grid.occupied.iter().enumerate() {
-            let key = morton::key(grid.coords(cell as usize)) >> shift;
             let r = grid.range(cell as usize);
-            if key != last_key || self.chunk_cells.is_empty() {
+            let x = self.chunk_cells.len();
+            if x == 0 || done * chunks >= x as u64 * total_cost {
                 self.chunk_cells.push((p as u32, p as u32));
                 self.chunk_range.push((r.start as u32, r.start as u32));
-                last_key = key;
             }
             let x = self.chunk_cells.len() - 1;
             self.chunk_cells[x].1 = p as u32 + 1;
             self.chunk_range[x].1 = r.end as u32;
             self.chunk_of_cell[cell as usize] = x as u32;
+            done += cost(p);
         }
         let chunks = self.chunk_cells.len();
         self.halo.resize_with(chunks, Halo::default);
@@ -120,14 +115,11 @@ impl Schedule {
         self.halo.par_iter_mut().enumerate().for_each(|(x, h)| {
             h.cells.clear();
             let (c0, c1) = chunk_cells[x];
-            for &cell in &grid.occupied[c0 as usize..c1 as usize] {
-                let cc = grid.coords(cell as usize);
-                for off in &grid.half_stencil {
-                    if let Some(nb) = grid.neighbour(cc, *off) {
-                        let owner = chunk_of_cell[nb.cell];
-                        if owner != u32::MAX && owner != x as u32 {
-                            h.cells.push(nb.cell as u32);
-                        }
+            for p in c0 as usize..c1 as usize {
+                for l in grid.half(p) {
+                    let owner = chunk_of_cell[l.cell as usize];
+                    if owner != u32::MAX && owner != x as u32 {
+                        h.cells.push(l.cell);
                     }
                 }
             }
@@ -178,6 +170,8 @@ mod tests {
         let mut grid = CellGrid::new(1);
         grid.plan(&domain, &p.pos, support).unwrap();
         grid.sort_and_fill(&mut p, &mut Vec::new());
+        p.h.iter_mut().for_each(|h| *h = support);
+        grid.link(&p.h, 1.0);
         let mut s = Schedule::new(chunk);
         s.plan(&grid, n);
         assert!(
@@ -193,16 +187,14 @@ mod tests {
                 "chunk {x} leaves a gap"
             );
             (next_cell, next_particle) = (c1, p1);
-            for &cell in &grid.occupied[c0 as usize..c1 as usize] {
+            for p in c0 as usize..c1 as usize {
+                let cell = grid.occupied[p];
                 assert_eq!(s.chunk_of_cell[cell as usize], x as u32);
-                let cc = grid.coords(cell as usize);
-                for off in &grid.half_stencil {
-                    let Some(nb) = grid.neighbour(cc, *off) else {
-                        continue;
-                    };
-                    let owner = s.chunk_of_cell[nb.cell];
-                    if owner != u32::MAX && owner != x as u32 {
-                        assert!(s.halo[x].cells.contains(&(nb.cell as u32)));
+                for l in grid.half(p) {
+                    let owner = s.chunk_of_cell[l.cell as usize];
+                    assert_ne!(owner, u32::MAX, "link to an empty cell");
+                    if owner != x as u32 {
+                        assert!(s.halo[x].cells.contains(&l.cell));
                     }
                 }
             }

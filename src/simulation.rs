@@ -26,6 +26,16 @@ use rayon::prelude::*;
 /// result is the same for any split; large enough to pay for the task.
 const MIN_LEN: usize = 4096;
 
+/// Cells are `CELL_MARGIN` times this quantile of h wide: the typical
+/// particle's support fits one cell, whatever the spread of h (the few
+/// larger h reach further through their own cells' links).
+const CELL_QUANTILE: f64 = 0.9;
+/// See `CELL_QUANTILE`.
+const CELL_MARGIN: f64 = 1.1;
+/// Each cell's links serve h up to this factor times its largest h, so h
+/// may grow a little during the iteration without new links.
+const REACH_MARGIN: f64 = 1.05;
+
 /// Conserved quantities and energies at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Diagnostics<const D: usize> {
@@ -52,7 +62,7 @@ pub struct Diagnostics<const D: usize> {
 pub struct StepStats {
     /// Newton iterations of the h solve (passes over unconverged particles).
     pub h_iterations: usize,
-    /// Times the grid had to be rebuilt because h outgrew it.
+    /// Times the cell links had to be rebuilt because an h outgrew its cell's reach.
     pub regrids: usize,
     /// Mean number of neighbours inside each particle's support (self included).
     pub mean_neighbours: f64,
@@ -92,6 +102,8 @@ pub struct Simulation<T: Real, const D: usize> {
     pool: Option<rayon::ThreadPool>,
     /// Per active particle: the next h (NaN when converged).
     newton: Vec<T>,
+    /// A sample of h, for the typical h that sizes the cells.
+    h_sample: Vec<f64>,
 }
 
 impl<T: Real, const D: usize> Simulation<T, D> {
@@ -468,10 +480,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
     }
 
-    /// Plans the grid for the current largest h (with a margin for h to grow
-    /// during the iteration) and sorts the particles into it.
-    fn rebuild_grid(&mut self) -> Result<()> {
-        let start = Instant::now();
+    /// Checks every h (finite, positive, below half the shortest periodic
+    /// box length) and returns a typical one: the `CELL_QUANTILE` of a
+    /// sample of at most 4096 h, taken at a fixed stride.
+    fn check_h(&mut self) -> Result<f64> {
         let p = &self.particles;
         let (mut imax, mut hmax) = (0, T::splat(Default::default()));
         for (i, &h) in p.h.iter().enumerate() {
@@ -496,7 +508,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
         }
         let h = hmax.to_f64();
-        if h > limit {
+        if h >= limit {
             return Err(Error::SupportTooLarge {
                 id: p.id[imax],
                 index: imax,
@@ -504,13 +516,44 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 limit,
             });
         }
-        let support = (h * 1.1).min(limit);
-        self.grid
-            .plan(&self.domain, &self.particles.pos, T::from_f64(support))?;
+        if p.len() < 2 {
+            return Ok(h);
+        }
+        let stride = p.len().div_ceil(4096).max(1);
+        self.h_sample.clear();
+        self.h_sample
+            .extend(p.h.iter().step_by(stride).map(|h| h.to_f64()));
+        let k = ((self.h_sample.len() - 1) as f64 * CELL_QUANTILE) as usize;
+        let (_, typical, _) = self.h_sample.select_nth_unstable_by(k, f64::total_cmp);
+        Ok((*typical).min(limit))
+    }
+
+    /// Sizes the cells from the typical h, sorts the particles into them
+    /// and links every cell to the cells its own largest h reaches.
+    fn rebuild_grid(&mut self) -> Result<()> {
+        let start = Instant::now();
+        let typical = self.check_h()?;
+        self.grid.plan(
+            &self.domain,
+            &self.particles.pos,
+            T::from_f64(typical * CELL_MARGIN),
+        )?;
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
         in_pool(self.pool.as_ref(), || {
-            grid.sort_and_fill(particles, scratch)
+            grid.sort_and_fill(particles, scratch);
+            grid.link(&particles.h, REACH_MARGIN);
         });
+        self.stats.time_neighbours += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// New links for the current h (the cells and the order stay): after
+    /// an h outgrew its cell's reach during the iteration.
+    fn relink(&mut self) -> Result<()> {
+        let start = Instant::now();
+        self.check_h()?;
+        let (grid, particles) = (&mut self.grid, &self.particles);
+        in_pool(self.pool.as_ref(), || grid.link(&particles.h, REACH_MARGIN));
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
         Ok(())
     }
@@ -534,115 +577,104 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let taylor_step = T::from_f64(10.0 * tol);
         let n = self.particles.len();
         let mut regrids = 0;
-        'grid: loop {
-            self.rebuild_grid()?;
-            // rho is computed in the particles' own buffer, lent to the passes.
-            std::mem::swap(&mut self.particles.rho, &mut self.density_out[0]);
-            self.density_pass(true);
-            self.active.clear();
-            self.active.extend(0..n as u32);
-            // Bracket of the root per active particle (aligned with `active`).
-            let open = (T::splat(Default::default()), T::from_f64(f64::INFINITY));
-            self.bracket.clear();
-            self.bracket.resize(n, open);
-            let support = self.grid.support.to_f64();
-            let mut iterations = 0;
-            loop {
-                // Newton step for every active particle (in parallel, each
-                // on its own), then keep the unconverged in list order.
-                let (p, out) = (&self.particles, &self.density_out);
-                let (active, bracket, newton) = (&self.active, &mut self.bracket, &mut self.newton);
-                let neighbours = self.config.neighbours;
-                in_pool(self.pool.as_ref(), || {
-                    active
-                        .par_iter()
-                        .zip(bracket.par_iter_mut())
-                        .with_min_len(1024)
-                        .map(|(&i, br)| {
-                            let i = i as usize;
-                            let (mut lo, mut hi) = (br.0.to_f64(), br.1.to_f64());
-                            let step = newton_h(
-                                D,
-                                p.h[i].to_f64(),
-                                out[0][i].to_f64(),
-                                out[1][i].to_f64(),
-                                p.mass[i].to_f64(),
-                                neighbours,
-                                tol,
-                                &mut lo,
-                                &mut hi,
-                            );
-                            *br = (T::from_f64(lo), T::from_f64(hi));
-                            match step {
-                                HStep::Next(h) => T::from_f64(h),
-                                HStep::Converged => T::from_f64(f64::NAN),
-                            }
-                        })
-                        .collect_into_vec(newton);
-                });
-                let mut keep = 0;
-                let mut outgrown = false;
-                for j in 0..self.active.len() {
-                    let i = self.active[j] as usize;
-                    let next = self.newton[j];
-                    let h = self.particles.h[i];
-                    if next.is_finite() && (next - h).abs() <= taylor_step * h {
-                        // A small last step: move h and carry rho to it to
-                        // first order, rho(h + dh) = rho + drho/dh dh; the
-                        // neglected O(dh^2) term is far below what the
-                        // tolerance allows, and a whole pass is saved.
-                        let drho_dh = self.density_out[1][i];
-                        self.density_out[0][i] += drho_dh * (next - h);
-                        self.particles.h[i] = next;
-                        continue;
-                    }
-                    if next.is_finite() {
-                        self.particles.h[i] = next;
-                        outgrown |= next.to_f64() >= support;
-                        self.active[keep] = i as u32;
-                        self.bracket[keep] = self.bracket[j];
-                        keep += 1;
-                    }
+        self.rebuild_grid()?;
+        // rho is computed in the particles' own buffer, lent to the passes.
+        std::mem::swap(&mut self.particles.rho, &mut self.density_out[0]);
+        self.density_pass(true);
+        self.active.clear();
+        self.active.extend(0..n as u32);
+        // Bracket of the root per active particle (aligned with `active`).
+        let open = (T::splat(Default::default()), T::from_f64(f64::INFINITY));
+        self.bracket.clear();
+        self.bracket.resize(n, open);
+        let mut iterations = 0;
+        loop {
+            // Newton step for every active particle (in parallel, each
+            // on its own), then keep the unconverged in list order.
+            let (p, out) = (&self.particles, &self.density_out);
+            let (active, bracket, newton) = (&self.active, &mut self.bracket, &mut self.newton);
+            let neighbours = self.config.neighbours;
+            in_pool(self.pool.as_ref(), || {
+                active
+                    .par_iter()
+                    .zip(bracket.par_iter_mut())
+                    .with_min_len(1024)
+                    .map(|(&i, br)| {
+                        let i = i as usize;
+                        let (mut lo, mut hi) = (br.0.to_f64(), br.1.to_f64());
+                        let step = newton_h(
+                            D,
+                            p.h[i].to_f64(),
+                            out[0][i].to_f64(),
+                            out[1][i].to_f64(),
+                            p.mass[i].to_f64(),
+                            neighbours,
+                            tol,
+                            &mut lo,
+                            &mut hi,
+                        );
+                        *br = (T::from_f64(lo), T::from_f64(hi));
+                        match step {
+                            HStep::Next(h) => T::from_f64(h),
+                            HStep::Converged => T::from_f64(f64::NAN),
+                        }
+                    })
+                    .collect_into_vec(newton);
+            });
+            let mut keep = 0;
+            let mut outgrown = false;
+            for j in 0..self.active.len() {
+                let i = self.active[j] as usize;
+                let next = self.newton[j];
+                let h = self.particles.h[i];
+                // The links of i's cell serve h below its reach.
+                let reach = self.grid.cell_reach[self.grid.cell_of[i] as usize];
+                let within = next < reach;
+                if next.is_finite() && within && (next - h).abs() <= taylor_step * h {
+                    // A small last step: move h and carry rho to it to
+                    // first order, rho(h + dh) = rho + drho/dh dh; the
+                    // neglected O(dh^2) term is far below what the
+                    // tolerance allows, and a whole pass is saved.
+                    let drho_dh = self.density_out[1][i];
+                    self.density_out[0][i] += drho_dh * (next - h);
+                    self.particles.h[i] = next;
+                    continue;
                 }
-                self.active.truncate(keep);
-                self.bracket.truncate(keep);
-                if self.active.is_empty() {
-                    break;
+                if next.is_finite() {
+                    self.particles.h[i] = next;
+                    outgrown |= !within;
+                    self.active[keep] = i as u32;
+                    self.bracket[keep] = self.bracket[j];
+                    keep += 1;
                 }
-                iterations += 1;
-                if outgrown {
-                    regrids += 1;
-                    if regrids > 50 {
-                        let i = self.active[0] as usize;
-                        let p = &self.particles;
-                        return Err(Error::NotConverged {
-                            id: p.id[i],
-                            index: i,
-                            h: p.h[i].to_f64(),
-                            iterations,
-                        });
-                    }
-                    // Give rho back before the particles are re-sorted.
-                    std::mem::swap(&mut self.particles.rho, &mut self.density_out[0]);
-                    continue 'grid;
-                }
-                if iterations > self.config.max_h_iterations {
-                    let i = self.active[0] as usize;
-                    let p = &self.particles;
-                    return Err(Error::NotConverged {
-                        id: p.id[i],
-                        index: i,
-                        h: p.h[i].to_f64(),
-                        iterations,
-                    });
-                }
-                // A symmetric pass visits each pair once, a gather twice: when
-                // most particles are still iterating, redo everybody.
-                self.density_pass(2 * self.active.len() > n);
             }
-            self.stats.h_iterations += iterations;
-            break;
+            self.active.truncate(keep);
+            self.bracket.truncate(keep);
+            if self.active.is_empty() {
+                break;
+            }
+            iterations += 1;
+            if iterations > self.config.max_h_iterations || regrids > 50 {
+                let i = self.active[0] as usize;
+                let p = &self.particles;
+                return Err(Error::NotConverged {
+                    id: p.id[i],
+                    index: i,
+                    h: p.h[i].to_f64(),
+                    iterations,
+                });
+            }
+            if outgrown {
+                // New links for the grown h; everybody else's rho was
+                // summed over links that covered their (unchanged) h.
+                regrids += 1;
+                self.relink()?;
+            }
+            // A symmetric pass visits each pair once, a gather twice: when
+            // most particles are still iterating, redo everybody.
+            self.density_pass(2 * self.active.len() > n);
         }
+        self.stats.h_iterations += iterations;
         self.stats.regrids = regrids;
         // rho was computed in the particles' own buffer, lent to the pass.
         let p = &mut self.particles;
@@ -744,6 +776,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             engine: Engine::new(),
             pool,
             newton: Vec::new(),
+            h_sample: Vec::new(),
         }
     }
 }

@@ -41,16 +41,13 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     pub fn pair_statistics(&self, pos: &[Vec<T>; D], h: &[T]) -> PairStatistics {
         let mut s = PairStatistics::default();
         let zero = [T::splat(Default::default()); D];
-        for &cell in &self.occupied {
-            let cell = cell as usize;
-            let ra = self.range(cell);
-            let cc = self.coords(cell);
-            let mut others = Vec::with_capacity(self.half_stencil.len());
-            for off in &self.half_stencil {
-                if let Some(nb) = self.neighbour(cc, *off) {
-                    others.push((self.range(nb.cell), nb.shift));
-                }
-            }
+        for (p, &cell) in self.occupied.iter().enumerate() {
+            let ra = self.range(cell as usize);
+            let others: Vec<_> = self
+                .half(p)
+                .iter()
+                .map(|l| (self.range(l.cell as usize), self.shift(l.image)))
+                .collect();
             for a in ra.clone() {
                 let xa: [T; D] = std::array::from_fn(|k| pos[k][a]);
                 let mut count = |b: usize, shift: &[T; D]| {
@@ -100,6 +97,7 @@ mod tests {
         grid.plan(&domain, &p.pos, h * 1.1).unwrap();
         assert!(grid.dims.iter().all(|&d| d >= 3), "{:?}", grid.dims);
         grid.sort_and_fill(&mut p, &mut Vec::new());
+        grid.link(&p.h, 1.1);
         let s = grid.pair_statistics(&p.pos, &p.h);
         let mut brute = 0u64;
         for a in 0..n {
@@ -111,12 +109,11 @@ mod tests {
             }
         }
         let mut candidates = 0u64;
-        for &c in &grid.occupied {
+        for (i, &c) in grid.occupied.iter().enumerate() {
             let m = grid.range(c as usize).len() as u64;
             candidates += m * (m - 1) / 2;
-            for off in &grid.half_stencil {
-                let nb = grid.neighbour(grid.coords(c as usize), *off).unwrap();
-                candidates += m * grid.range(nb.cell).len() as u64;
+            for l in grid.half(i) {
+                candidates += m * grid.range(l.cell as usize).len() as u64;
             }
         }
         assert_eq!(

@@ -8,10 +8,10 @@
 mod common;
 
 use simd_sph::domain::Domain;
-use simd_sph::engine::{self, Accum, Geometry, Interaction};
+use simd_sph::engine::{self, Accum, Engine, Geometry, Interaction};
 use simd_sph::grid::CellGrid;
 use simd_sph::ic::SplitMix64;
-use simd_sph::real::Num;
+use simd_sph::real::{Num, Real};
 use simd_sph::Particles;
 
 /// Per-particle sums: neighbour count, sum of neighbour ids, sum of their
@@ -125,21 +125,48 @@ fn check_case<const D: usize>(
     h_max: f64,
     reach: usize,
 ) -> ([usize; D], f64) {
-    let label = format!("{D}D n {n} periodic {periodic:?} h_max {h_max} reach {reach} seed {seed}");
+    check_spread(seed, n, lo, hi, periodic, h_max, 3.0, reach)
+}
+
+/// As `check_case` with h uniform in `[h_max / spread, h_max)` and cells
+/// sized from the smallest h: the larger h reach over many cells through
+/// their own cells' links. Also checks the lane engine (exact: the sums
+/// are small integers).
+#[allow(clippy::too_many_arguments)]
+fn check_spread<const D: usize>(
+    seed: u64,
+    n: usize,
+    lo: [f64; D],
+    hi: [f64; D],
+    periodic: [bool; D],
+    h_max: f64,
+    spread: f64,
+    reach: usize,
+) -> ([usize; D], f64) {
+    let label = format!(
+        "{D}D n {n} periodic {periodic:?} h_max {h_max} spread {spread} reach {reach} seed {seed}"
+    );
     let mut rng = SplitMix64(seed);
     let domain = Domain::new(lo, hi, periodic).unwrap();
     let mut p = Particles::<f64, D>::zeros(n);
     p.pos = common::random_points(&mut rng, n, lo, hi);
-    p.h = common::random_values(&mut rng, n, h_max / 3.0, h_max);
+    p.h = common::random_values(&mut rng, n, h_max / spread, h_max);
     let h_top = p.h.iter().cloned().fold(0.0, f64::max);
+    let h_low = p.h.iter().cloned().fold(f64::INFINITY, f64::min);
     let mut grid = CellGrid::<f64, D>::new(reach);
-    grid.plan(&domain, &p.pos, h_top).unwrap();
-    assert!(
-        grid.support >= h_top,
-        "{label}: grid serves support {} < largest h {h_top}",
-        grid.support
-    );
+    // Cells from the largest h for the classic spread, from the smallest
+    // for a wide one.
+    let cell_h = if spread > 3.0 { h_low } else { h_top };
+    grid.plan(&domain, &p.pos, cell_h).unwrap();
     grid.sort_and_fill(&mut p, &mut Vec::new());
+    grid.link(&p.h, 1.0);
+    for (i, &h) in p.h.iter().enumerate() {
+        let reach = grid.cell_reach[grid.cell_of[i] as usize];
+        assert!(
+            h <= reach,
+            "{label}: h {h} of index {i} beyond its cell's reach {reach}"
+        );
+    }
     let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
     let inter = CountIds { id: &id };
     let geo = Geometry::of(&p);
@@ -166,6 +193,21 @@ fn check_case<const D: usize>(
         }
     }
     engine::gather_scalar(&grid, geo, &inter, &odd, &mut gat);
+    // The lane engine: the same sums, exactly.
+    let mut eng = Engine::<f64>::new();
+    let mut sym_lanes = vec![Vec::new(); 3];
+    eng.symmetric::<<f64 as Real>::Lanes, D, _>(&grid, geo, &inter, &mut sym_lanes);
+    let all: Vec<u32> = (0..n as u32).collect();
+    let mut gat_lanes = vec![Vec::new(); 3];
+    eng.gather::<<f64 as Real>::Lanes, D, _>(&grid, geo, &inter, &all, &mut gat_lanes);
+    assert_eq!(
+        sym_lanes, sym,
+        "{label}: lane engine symmetric pass differs from the scalar one"
+    );
+    assert_eq!(
+        gat_lanes, gat,
+        "{label}: lane engine gather pass differs from the scalar one"
+    );
 
     let names = ["count", "sum of ids", "sum of ids^2"];
     for i in 0..n {
@@ -316,6 +358,7 @@ fn clustered_across_periodic_edge() {
     let mut grid = CellGrid::<f64, 2>::new(1);
     grid.plan(&domain, &p.pos, 0.1).unwrap();
     grid.sort_and_fill(&mut p, &mut Vec::new());
+    grid.link(&p.h, 1.0);
     let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
     let inter = CountIds { id: &id };
     let geo = Geometry::of(&p);
@@ -333,4 +376,23 @@ fn clustered_across_periodic_edge() {
     }
     let mean = expected.iter().map(|e| e[0]).sum::<f64>() / n as f64;
     report("2D clustered at the periodic corner", grid.dims, mean);
+}
+
+/// h spread over 10x (and 30x in 1D) with cells sized from the smallest h:
+/// every pair within max(h_a, h_b) found exactly once, in 1D, 2D and 3D,
+/// periodic, open and mixed boxes.
+#[test]
+fn wide_spread_of_h() {
+    let (d, m) = check_spread::<1>(101, 500, [0.0], [1.0], [true], 0.1, 30.0, 1);
+    report("1D periodic, h spread 30x", d, m);
+    let (d, m) = check_spread::<1>(102, 500, [0.0], [1.0], [false], 0.1, 10.0, 1);
+    report("1D open, h spread 10x", d, m);
+    let (d, m) = check_spread::<2>(103, 1500, [0.0; 2], [1.0; 2], [true; 2], 0.15, 10.0, 1);
+    report("2D periodic, h spread 10x", d, m);
+    let (d, m) = check_spread::<2>(104, 1500, [0.0; 2], [1.0; 2], [true, false], 0.15, 10.0, 1);
+    report("2D periodic x, open y, h spread 10x", d, m);
+    let (d, m) = check_spread::<3>(105, 2500, [0.0; 3], [1.0; 3], [true; 3], 0.3, 10.0, 1);
+    report("3D periodic, h spread 10x", d, m);
+    let (d, m) = check_spread::<3>(106, 2500, [0.0; 3], [1.0; 3], [false; 3], 0.3, 10.0, 1);
+    report("3D open, h spread 10x", d, m);
 }
