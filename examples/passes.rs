@@ -52,6 +52,7 @@ fn main() {
     let dens = Density {
         h: &p.h,
         mass: &p.mass,
+        h_inv: None,
     };
     let force = Force {
         vel: &p.vel_pred,
@@ -62,6 +63,7 @@ fn main() {
         sound_speed: &p.sound_speed,
         alpha: 1.0,
         beta: 2.0,
+        derived: None,
     };
     let list: Vec<u32> = (0..n as u32).collect();
     let mut out3 = vec![Vec::new(); 3];

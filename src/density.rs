@@ -13,6 +13,9 @@ pub struct Density<'a, T> {
     pub h: &'a [T],
     /// Mass per particle.
     pub mass: &'a [T],
+    /// 1/h per particle when the caller computed it once for the pass
+    /// ([`Density::with_h_inv`]); without it every load divides.
+    pub h_inv: Option<&'a [T]>,
 }
 
 impl<'a, T: Real> Density<'a, T> {
@@ -21,7 +24,14 @@ impl<'a, T: Real> Density<'a, T> {
         Density {
             h: &p.h,
             mass: &p.mass,
+            h_inv: None,
         }
+    }
+
+    /// The same interaction reading 1/h from `h_inv` (one per particle).
+    pub fn with_h_inv(mut self, h_inv: &'a [T]) -> Self {
+        self.h_inv = Some(h_inv);
+        self
     }
 }
 
@@ -72,7 +82,10 @@ impl<T: Real, const D: usize> Interaction<T, D> for Density<'_, T> {
     #[inline(always)]
     fn load<V: Num<Scalar = T>>(&self, get: impl Fn(&[T]) -> V) -> DensityParticle<V> {
         DensityParticle {
-            h_inv: c::<V>(1.0) / get(self.h),
+            h_inv: match self.h_inv {
+                Some(h_inv) => get(h_inv),
+                None => c::<V>(1.0) / get(self.h),
+            },
             mass: get(self.mass),
         }
     }

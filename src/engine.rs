@@ -272,6 +272,8 @@ struct Sinks<'s, 'o, T> {
     own: &'s mut [&'o mut [T]],
     extra: &'s mut [Vec<T>],
     own_len: usize,
+    /// A sink index nobody reads (b's side of the self pair).
+    trash: u32,
 }
 
 impl<T: Real> Sinks<'_, '_, T> {
@@ -287,95 +289,159 @@ impl<T: Real> Sinks<'_, '_, T> {
     }
 }
 
-/// Pairs within reach waiting to fill one lane vector: the particles, where
-/// each side's sums go, and the separation already computed by the test.
-struct PairQueue<T, const D: usize> {
-    a: [u32; MAX_LANES],
+/// One particle a with its sums in registers, and the neighbours b found
+/// within reach, queued until they fill one lane vector: their indices,
+/// where b's sums go, and the separation the distance test computed.
+struct PairQueue<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> {
+    pa: I::P<V>,
+    acc: I::Acc<V>,
     b: [u32; MAX_LANES],
-    sink_a: [u32; MAX_LANES],
     sink_b: [u32; MAX_LANES],
     dx: [[T; MAX_LANES]; D],
     r2: [T; MAX_LANES],
     len: usize,
 }
 
-impl<T: Real, const D: usize> PairQueue<T, D> {
-    fn new() -> Self {
+impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> PairQueue<T, V, D, I> {
+    /// An empty queue for particle a.
+    #[inline(always)]
+    fn new(inter: &I, a: usize) -> Self {
         let z = T::splat(Default::default());
         PairQueue {
-            a: [0; MAX_LANES],
-            b: [0; MAX_LANES],
-            sink_a: [0; MAX_LANES],
+            pa: inter.load(|f: &[T]| V::splat(f[a])),
+            acc: <I::Acc<V> as Accum<V>>::zero(),
+            b: [a as u32; MAX_LANES],
             sink_b: [0; MAX_LANES],
             dx: [[z; MAX_LANES]; D],
             r2: [z; MAX_LANES],
             len: 0,
         }
     }
-}
 
-/// Evaluates the queued pairs as one lane vector (lanes past `q.len` repeat
-/// the first pair at r = 0 and are not written back) and adds a's sides,
-/// and with `SYM` b's sides, to their sinks.
-#[inline(always)]
-fn flush<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>, const SYM: bool>(
-    inter: &I,
-    q: &mut PairQueue<T, D>,
-    sinks: &mut Sinks<'_, '_, T>,
-) {
-    let count = q.len;
-    if count == 0 {
-        return;
-    }
-    let z = T::splat(Default::default());
-    for l in count..V::LANES {
-        q.a[l] = q.a[0];
-        q.b[l] = q.a[0];
+    /// Queues neighbour b (separation dx, r2; b's sums to `sink_b`).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn push<const SYM: bool>(
+        &mut self,
+        inter: &I,
+        sinks: &mut Sinks<'_, '_, T>,
+        b: usize,
+        sink_b: u32,
+        dx: [T; D],
+        r2: T,
+    ) {
+        let j = self.len;
+        self.b[j] = b as u32;
+        self.sink_b[j] = sink_b;
         for k in 0..D {
-            q.dx[k][l] = z;
+            self.dx[k][j] = dx[k];
         }
-        q.r2[l] = z;
+        self.r2[j] = r2;
+        self.len = j + 1;
+        if self.len == V::LANES {
+            self.flush::<SYM>(inter, sinks);
+        }
     }
-    let pa = inter.load(|f: &[T]| V::gather(f, &q.a));
-    let pb = inter.load(|f: &[T]| V::gather(f, &q.b));
-    let dx: [V; D] = std::array::from_fn(|k| V::load(&q.dx[k], 0));
-    let r2 = V::load(&q.r2, 0);
-    let (fa, fb) = inter.pair(&pa, &pb, dx, r2);
-    let mut buf = [z; MAX_LANES];
-    for k in 0..<I::Acc<V> as Accum<V>>::LEN {
-        fa.get(k).store(&mut buf, 0);
-        for l in 0..count {
-            sinks.add::<I::Acc<T>>(k, q.sink_a[l], buf[l]);
+
+    /// Evaluates the queued pairs as one lane vector: a's side into the
+    /// registers, b's (with `SYM`) to the sinks. Lanes past `len` hold a
+    /// stale or self pair and are masked out of a's sums and not written.
+    #[inline(always)]
+    fn flush<const SYM: bool>(&mut self, inter: &I, sinks: &mut Sinks<'_, '_, T>) {
+        let count = self.len;
+        if count == 0 {
+            return;
+        }
+        let pb = inter.load(|f: &[T]| V::gather(f, &self.b));
+        let dx: [V; D] = std::array::from_fn(|k| V::load(&self.dx[k], 0));
+        let r2 = V::load(&self.r2, 0);
+        let (fa, fb) = inter.pair(&self.pa, &pb, dx, r2);
+        let zero = V::splat(Default::default());
+        let lanes = V::lane_range(0, count);
+        for k in 0..<I::Acc<V> as Accum<V>>::LEN {
+            let v = V::select(lanes, fa.get(k), zero);
+            self.acc.set(k, combine::<V, I::Acc<V>>(k, self.acc.get(k), v));
         }
         if SYM {
-            fb.get(k).store(&mut buf, 0);
+            // b's sums by lane: to the own particles or to the halo buffer.
+            let own_len = sinks.own_len as u32;
+            let mut own = 0u32;
             for l in 0..count {
-                sinks.add::<I::Acc<T>>(k, q.sink_b[l], buf[l]);
+                own |= u32::from(self.sink_b[l] < own_len) << l;
+            }
+            let extra = ((1u32 << count) - 1) & !own;
+            for k in 0..<I::Acc<V> as Accum<V>>::LEN {
+                let is_max = I::Acc::<V>::is_max(k);
+                let v = fb.get(k);
+                v.scatter_combine(sinks.own[k], &self.sink_b, 0, own, is_max);
+                if extra != 0 {
+                    v.scatter_combine(&mut sinks.extra[k], &self.sink_b, own_len, extra, is_max);
+                }
             }
         }
+        self.len = 0;
     }
-    q.len = 0;
+
+    /// Starts over for particle a (the buffers are kept).
+    #[inline(always)]
+    fn reset(&mut self, inter: &I, a: usize) {
+        self.pa = inter.load(|f: &[T]| V::splat(f[a]));
+        self.acc = <I::Acc<V> as Accum<V>>::zero();
+        self.len = 0;
+    }
+
+    /// Flushes what is left and adds a's sums to sink `sink_a`.
+    #[inline(always)]
+    fn finish<const SYM: bool>(&mut self, inter: &I, sinks: &mut Sinks<'_, '_, T>, sink_a: u32) {
+        self.flush::<SYM>(inter, sinks);
+        let sums: I::Acc<T> = reduce::<T, V, _, _>(&self.acc);
+        for k in 0..<I::Acc<T> as Accum<T>>::LEN {
+            sinks.add::<I::Acc<T>>(k, sink_a, sums.get(k));
+        }
+    }
 }
 
-/// Tests particle a against the candidates `b..end` (`V::LANES` at a time,
-/// shifted by `shift`) and queues the pairs within max(h_a, h_b); b's side
-/// goes to sink `sink_b + (b' - b)` for candidate b'.
+/// The reduced a-side sums: lane sums, or lane maxima for `is_max` slots.
+#[inline(always)]
+fn reduce<T: Real, V: Num<Scalar = T>, A: Accum<V>, S: Accum<T>>(acc: &A) -> S {
+    let mut s = S::zero();
+    for k in 0..A::LEN {
+        let v = acc.get(k);
+        s.set(
+            k,
+            if A::is_max(k) {
+                v.reduce_max()
+            } else {
+                v.reduce_add()
+            },
+        );
+    }
+    s
+}
+
+/// Tests the queue's particle a (at `xa`, support `ha`) against the
+/// candidates `run` (`V::LANES` at a time, shifted by `shift`) and queues
+/// those within max(h_a, h_b); b's side goes to sink `sink_b + (b' -
+/// run.start)` for candidate b'. With `flush_after` the queue is emptied
+/// at the end (when another run may name the same particles through
+/// another periodic image: one lane vector must not hold a b twice).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn queue_run<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>, const SYM: bool>(
     inter: &I,
     geo: Geometry<'_, T, D>,
-    q: &mut PairQueue<T, D>,
+    q: &mut PairQueue<T, V, D, I>,
     sinks: &mut Sinks<'_, '_, T>,
-    a: usize,
-    sink_a: u32,
     xa: [V; D],
     ha: V,
     shift: [T; D],
     run: std::ops::Range<usize>,
     sink_b: u32,
+    flush_after: bool,
+    self_first: bool,
 ) {
     let shift = shift.map(V::splat);
+    let trash = sinks.trash;
     let mut b = run.start;
     let mut tmp_dx = [[T::splat(Default::default()); MAX_LANES]; D];
     let mut tmp_r2 = [T::splat(Default::default()); MAX_LANES];
@@ -388,8 +454,37 @@ fn queue_run<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>, 
             r2 += d * d;
         }
         let hm = ha.max(load_lanes::<V>(geo.h, b));
-        let mut bits = V::bitmask(V::and(r2.lt(hm * hm), lanes));
-        if bits != 0 {
+        let m = V::and(r2.lt(hm * hm), lanes);
+        let mut bits = V::bitmask(m);
+        if bits.count_ones() as usize >= direct_min::<V>() {
+            // Enough lanes within reach: evaluate the block where it lies
+            // (contiguous loads and stores) instead of packing it.
+            let pb = inter.load(|f: &[T]| load_lanes::<V>(f, b));
+            let (fa, fb) = inter.pair(&q.pa, &pb, dx, r2);
+            let zero = V::splat(Default::default());
+            for k in 0..<I::Acc<V> as Accum<V>>::LEN {
+                let v = V::select(m, fa.get(k), zero);
+                q.acc.set(k, combine::<V, I::Acc<V>>(k, q.acc.get(k), v));
+            }
+            if SYM {
+                let off = (sink_b + (b - run.start) as u32) as usize;
+                // The self pair (lane 0 of the first block) adds to a only.
+                let mb = if self_first && b == run.start {
+                    V::and(m, V::lane_range(1, V::LANES))
+                } else {
+                    m
+                };
+                for k in 0..<I::Acc<V> as Accum<V>>::LEN {
+                    let is_max = I::Acc::<V>::is_max(k);
+                    let v = b_side::<T, V, _>(&fb, mb, k);
+                    if off < sinks.own_len {
+                        add_lanes(sinks.own[k], off, v, is_max);
+                    } else {
+                        add_lanes(&mut sinks.extra[k], off - sinks.own_len, v, is_max);
+                    }
+                }
+            }
+        } else if bits != 0 {
             for k in 0..D {
                 dx[k].store(&mut tmp_dx[k], 0);
             }
@@ -397,23 +492,107 @@ fn queue_run<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>, 
             while bits != 0 {
                 let l = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let j = q.len;
-                q.a[j] = a as u32;
-                q.b[j] = (b + l) as u32;
-                q.sink_a[j] = sink_a;
-                q.sink_b[j] = sink_b + (b - run.start + l) as u32;
-                for k in 0..D {
-                    q.dx[k][j] = tmp_dx[k][l];
-                }
-                q.r2[j] = tmp_r2[l];
-                q.len = j + 1;
-                if q.len == V::LANES {
-                    flush::<T, V, D, I, SYM>(inter, q, sinks);
-                }
+                let sink = if self_first && b + l == run.start {
+                    trash
+                } else {
+                    sink_b + (b - run.start + l) as u32
+                };
+                q.push::<SYM>(
+                    inter,
+                    sinks,
+                    b + l,
+                    sink,
+                    std::array::from_fn(|k| tmp_dx[k][l]),
+                    tmp_r2[l],
+                );
             }
         }
         b += V::LANES;
     }
+    if flush_after {
+        q.flush::<SYM>(inter, sinks);
+    }
+}
+
+/// The symmetric pass for the particles a of one cell (`range`): the pairs
+/// a <= b < `run_end` (the cell, possibly continued by a linked cell that
+/// follows it in memory; the first pair is the self term) and the pairs
+/// with the linked `targets`. a's sums stay in registers and are reduced
+/// once per a.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
+    inter: &I,
+    geo: Geometry<'_, T, D>,
+    range: std::ops::Range<usize>,
+    run_end: usize,
+    base: usize,
+    targets: &[Target<T, D>],
+    sinks: &mut Sinks<'_, '_, T>,
+) {
+    let twice = runs_overlap(&(range.start..run_end), targets);
+    let no_shift = [T::splat(Default::default()); D];
+    let mut q = PairQueue::<T, V, D, I>::new(inter, range.start);
+    for a in range.clone() {
+        let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
+        let ha = V::splat(geo.h[a]);
+        let sink_a = (a - base) as u32;
+        q.reset(inter, a);
+        queue_run::<T, V, D, I, true>(
+            inter, geo, &mut q, sinks, xa, ha, no_shift, a..run_end, sink_a, twice, true,
+        );
+        for t in targets {
+            queue_run::<T, V, D, I, true>(
+                inter, geo, &mut q, sinks, xa, ha, t.shift, t.start..t.end, t.sink, twice, false,
+            );
+        }
+        q.finish::<true>(inter, sinks, sink_a);
+    }
+}
+
+/// Lanes within reach from which a block is evaluated in place rather
+/// than packed (a packed pair costs gathers and scatters; a block in place
+/// costs the full lane vector however few of its lanes count).
+#[inline(always)]
+fn direct_min<V: Num>() -> usize {
+    static M: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *M.get_or_init(|| match std::env::var("DIRECT_MIN") { Ok(v) => v.parse().unwrap(), Err(_) => 3 })
+}
+
+/// Adds (or maxes) `v` into `s[off..off + LANES]`; masked lanes of `v` hold
+/// the identity (-0 or -inf), so writing them back changes nothing. Only
+/// the lanes inside `s` are written.
+#[inline(always)]
+fn add_lanes<V: Num>(s: &mut [V::Scalar], off: usize, v: V, is_max: bool) {
+    let combine = |old: V| if is_max { old.max(v) } else { old + v };
+    if off + V::LANES <= s.len() {
+        combine(V::load(s, off)).store(s, off);
+    } else {
+        let mut buf = [<V::Scalar as Default>::default(); MAX_LANES];
+        let m = s.len() - off;
+        buf[..m].copy_from_slice(&s[off..]);
+        combine(V::load(&buf, 0)).store(&mut buf, 0);
+        s[off..].copy_from_slice(&buf[..m]);
+    }
+}
+
+/// b's side of a block, masked lanes set to the identity of their slot.
+#[inline(always)]
+fn b_side<T: Real, V: Num<Scalar = T>, A: Accum<V>>(fb: &A, m: V::Mask, k: usize) -> V {
+    let identity = if A::is_max(k) {
+        V::splat(T::from_f64(f64::NEG_INFINITY))
+    } else {
+        -V::splat(Default::default())
+    };
+    V::select(m, fb.get(k), identity)
+}
+
+/// Whether any two of the runs overlap (sorted by start, as after
+/// `merge_targets`), or one overlaps `own`: then a particle can be met
+/// twice by one a, through two periodic images (tiny boxes only).
+fn runs_overlap<T: Real, const D: usize>(own: &std::ops::Range<usize>, targets: &[Target<T, D>]) -> bool {
+    targets.windows(2).any(|w| w[1].start < w[0].end)
+        || targets.iter().any(|t| t.start < own.end && own.start < t.end)
 }
 
 /// A linked cell (or a run of adjacent ones) and where its b side goes.
@@ -430,7 +609,7 @@ struct Target<T, const D: usize> {
 /// other (same shift, contiguous sinks): Morton order makes linked cells
 /// adjacent in memory often, and one run of blocks over two cells fills
 /// the lanes of the distance test better than two runs.
-fn merge_targets<T: Real, const D: usize>(targets: &mut Vec<Target<T, D>>) {
+fn merge_targets<T: Real, const D: usize>(targets: &mut Vec<Target<T, D>>, own_len: usize) {
     targets.sort_unstable_by_key(|t| t.start);
     let mut w = 0;
     for r in 0..targets.len() {
@@ -439,6 +618,7 @@ fn merge_targets<T: Real, const D: usize>(targets: &mut Vec<Target<T, D>>) {
             let last = &mut targets[w - 1];
             if last.end == t.start
                 && last.sink as usize + (last.end - last.start) == t.sink as usize
+                && ((last.sink as usize) < own_len) == ((t.sink as usize) < own_len)
                 && last.shift == t.shift
             {
                 last.end = t.end;
@@ -546,8 +726,8 @@ impl<T: Real> Engine<T> {
                     own,
                     extra: hb,
                     own_len,
+                    trash,
                 };
-                let mut q = PairQueue::<T, D>::new();
                 let (c0, c1) = sched.chunk_cells[x];
                 let mut targets = Vec::with_capacity(16);
                 for p in c0 as usize..c1 as usize {
@@ -568,59 +748,23 @@ impl<T: Real> Engine<T> {
                             sink: sink as u32,
                         });
                     }
-                    merge_targets(&mut targets);
+                    merge_targets(&mut targets, own_len);
                     let range = grid.range(cell);
-                    let no_shift = [zero; D];
-                    for a in range.clone() {
-                        let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
-                        let ha = V::splat(geo.h[a]);
-                        let sink_a = (a - base) as u32;
-                        // The self term, b's side to the trash.
-                        let j = q.len;
-                        q.a[j] = a as u32;
-                        q.b[j] = a as u32;
-                        q.sink_a[j] = sink_a;
-                        q.sink_b[j] = trash;
-                        for k in 0..D {
-                            q.dx[k][j] = zero;
-                        }
-                        q.r2[j] = zero;
-                        q.len = j + 1;
-                        if q.len == V::LANES {
-                            flush::<T, V, D, I, true>(inter, &mut q, &mut sinks);
-                        }
-                        // Same cell, b > a.
-                        queue_run::<T, V, D, I, true>(
-                            inter,
-                            geo,
-                            &mut q,
-                            &mut sinks,
-                            a,
-                            sink_a,
-                            xa,
-                            ha,
-                            no_shift,
-                            a + 1..range.end,
-                            sink_a + 1,
-                        );
-                        for t in &targets {
-                            queue_run::<T, V, D, I, true>(
-                                inter,
-                                geo,
-                                &mut q,
-                                &mut sinks,
-                                a,
-                                sink_a,
-                                xa,
-                                ha,
-                                t.shift,
-                                t.start..t.end,
-                                t.sink,
-                            );
-                        }
+                    // The cell's own run b >= a continues into a target that
+                    // follows it in memory, unshifted and in the own output:
+                    // one run of blocks instead of two.
+                    let mut run_end = range.end;
+                    if let Some(i) = targets.iter().position(|t| {
+                        t.start == range.end
+                            && t.sink as usize == range.end - base
+                            && t.shift == [zero; D]
+                    }) {
+                        run_end = targets.remove(i).end;
                     }
+                    symmetric_cell::<T, V, D, I>(
+                        inter, geo, range, run_end, base, &targets, &mut sinks,
+                    );
                 }
-                flush::<T, V, D, I, true>(inter, &mut q, &mut sinks);
             });
         let halo_buf = &self.halo_buf;
         pieces.par_chunks_mut(len).enumerate().for_each(|(y, own)| {
@@ -693,8 +837,8 @@ impl<T: Real> Engine<T> {
                     own,
                     extra: &mut none,
                     own_len,
+                    trash: u32::MAX,
                 };
-                let mut q = PairQueue::<T, D>::new();
                 let mut targets: Vec<Target<T, D>> = Vec::with_capacity(32);
                 let mut last_cell = usize::MAX;
                 for j in j0 as usize..j1 as usize {
@@ -717,28 +861,29 @@ impl<T: Real> Engine<T> {
                                 sink: r.start as u32,
                             });
                         }
-                        merge_targets(&mut targets);
+                        merge_targets(&mut targets, usize::MAX);
                     }
                     let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
                     let ha = V::splat(geo.h[a]);
                     let sink_a = (j - j0 as usize) as u32;
+                    let mut q = PairQueue::<T, V, D, I>::new(inter, a);
                     for t in &targets {
                         queue_run::<T, V, D, I, false>(
                             inter,
                             geo,
                             &mut q,
                             &mut sinks,
-                            a,
-                            sink_a,
                             xa,
                             ha,
                             t.shift,
                             t.start..t.end,
                             t.sink,
+                            false,
+                            false,
                         );
                     }
+                    q.finish::<false>(inter, &mut sinks, sink_a);
                 }
-                flush::<T, V, D, I, false>(inter, &mut q, &mut sinks);
             });
         for (j, &a) in list.iter().enumerate() {
             for (k, o) in out.iter_mut().enumerate().take(len) {

@@ -34,6 +34,9 @@ pub struct Force<'a, T, const D: usize> {
     pub alpha: T,
     /// Viscosity beta.
     pub beta: T,
+    /// 1/h and P/rho^2 per particle, computed once per pass by the caller
+    /// ([`Force::with_derived`]); without them every load divides.
+    pub derived: Option<(&'a [T], &'a [T])>,
 }
 
 impl<'a, T: Real, const D: usize> Force<'a, T, D> {
@@ -49,7 +52,25 @@ impl<'a, T: Real, const D: usize> Force<'a, T, D> {
             sound_speed: &p.sound_speed,
             alpha,
             beta,
+            derived: None,
         }
+    }
+
+    /// The same interaction reading 1/h and P/rho^2 from `h_inv` and
+    /// `p_over_rho2` (one value per particle, as [`derive`] fills them).
+    pub fn with_derived(mut self, h_inv: &'a [T], p_over_rho2: &'a [T]) -> Self {
+        self.derived = Some((h_inv, p_over_rho2));
+        self
+    }
+}
+
+/// 1/h and P/rho^2 of every particle, for [`Force::with_derived`]: two
+/// divisions per particle instead of two per pair and lane.
+pub fn derive<T: Real>(h: &[T], rho: &[T], pressure: &[T], h_inv: &mut [T], p_over_rho2: &mut [T]) {
+    let one = T::from_f64(1.0);
+    for i in 0..h.len() {
+        h_inv[i] = one / h[i];
+        p_over_rho2[i] = pressure[i] / (rho[i] * rho[i]);
     }
 }
 
@@ -128,13 +149,17 @@ impl<T: Real, const D: usize> Interaction<T, D> for Force<'_, T, D> {
     fn load<V: Num<Scalar = T>>(&self, get: impl Fn(&[T]) -> V) -> ForceParticle<V, D> {
         let h = get(self.h);
         let rho = get(self.rho);
+        let (h_inv, p_over_rho2) = match self.derived {
+            Some((h_inv, p)) => (get(h_inv), get(p)),
+            None => (c::<V>(1.0) / h, get(self.pressure) / (rho * rho)),
+        };
         ForceParticle {
             vel: std::array::from_fn(|k| get(&self.vel[k])),
             mass: get(self.mass),
             h,
-            h_inv: c::<V>(1.0) / h,
+            h_inv,
             rho,
-            p_over_rho2: get(self.pressure) / (rho * rho),
+            p_over_rho2,
             sound_speed: get(self.sound_speed),
         }
     }

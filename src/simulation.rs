@@ -104,6 +104,8 @@ pub struct Simulation<T: Real, const D: usize> {
     newton: Vec<T>,
     /// A sample of h, for the typical h that sizes the cells.
     h_sample: Vec<f64>,
+    /// 1/h per particle for the passes (see `Force::with_derived`).
+    h_inv: Vec<T>,
 }
 
 impl<T: Real, const D: usize> Simulation<T, D> {
@@ -406,15 +408,25 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let start = Instant::now();
         let p = &mut self.particles;
         let eos = self.config.eos;
+        let n = p.len();
+        let zero = T::splat(Default::default());
+        self.h_inv.resize(n, zero);
+        // The permutation scratch holds P/rho^2 during the force pass.
+        self.scratch.resize(n, zero);
+        let (h_inv, p_rho2) = (&mut self.h_inv, &mut self.scratch);
         in_pool(self.pool.as_ref(), || {
             (
                 p.pressure.par_chunks_mut(MIN_LEN),
                 p.sound_speed.par_chunks_mut(MIN_LEN),
-                p.rho.par_chunks(MIN_LEN),
-                p.u_pred.par_chunks(MIN_LEN),
+                (p.rho.par_chunks(MIN_LEN), p.u_pred.par_chunks(MIN_LEN)),
+                (h_inv.par_chunks_mut(MIN_LEN), p_rho2.par_chunks_mut(MIN_LEN)),
+                p.h.par_chunks(MIN_LEN),
             )
                 .into_par_iter()
-                .for_each(|(pr, c, rho, u)| eos.apply(rho, u, pr, c));
+                .for_each(|(pr, c, (rho, u), (hi, pr2), h)| {
+                    eos.apply(rho, u, pr, c);
+                    crate::force::derive(h, rho, pr, hi, pr2);
+                });
         });
         self.swap_force_outputs();
         let p = &self.particles;
@@ -422,7 +434,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             p,
             T::from_f64(self.config.alpha),
             T::from_f64(self.config.beta),
-        );
+        )
+        .with_derived(&self.h_inv, &self.scratch);
         let geo = Geometry::of(p);
         let run = Passes {
             simd: self.config.simd,
@@ -460,7 +473,16 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// particles still iterating (`self.active`).
     fn density_pass(&mut self, everybody: bool) {
         let p = &self.particles;
-        let inter = Density::of(p);
+        self.h_inv.resize(p.len(), T::splat(Default::default()));
+        let one = T::from_f64(1.0);
+        let h_inv = &mut self.h_inv;
+        in_pool(self.pool.as_ref(), || {
+            (h_inv.par_iter_mut(), p.h.par_iter())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .for_each(|(hi, &h)| *hi = one / h);
+        });
+        let inter = Density::of(p).with_h_inv(&self.h_inv);
         let geo = Geometry::of(p);
         let run = Passes {
             simd: self.config.simd,
@@ -777,6 +799,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             pool,
             newton: Vec::new(),
             h_sample: Vec::new(),
+            h_inv: Vec::new(),
         }
     }
 }
