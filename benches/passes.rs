@@ -74,7 +74,9 @@ fn run<T: Real, const D: usize, I: Interaction<T, D>>(
     slots: usize,
 ) {
     let p = &sim.particles;
-    let grid = sim.grid();
+    let mut grid = sim.grid().clone();
+    grid.build_full_links();
+    let grid = &grid;
     let geo = Geometry::of(p);
     let Workspace {
         pool,

@@ -38,6 +38,7 @@ fn main() {
         grid.sort_and_fill(&mut parts, &mut Vec::new());
         grid.link(&parts.h, 1.0);
     }
+    grid.build_full_links();
     let p = &parts;
     let n = p.len();
     println!(

@@ -7,11 +7,11 @@
 //! varies: a cold particle beside a hot bubble is handed the candidates
 //! of its own h, and the few large-h particles reach further through a
 //! wider, distance-pruned stencil of their own cell. A pair of cells (A, B)
-//! is linked from the one with the larger reach (ties: the larger index;
-//! a cell and its own periodic image: the half-stencil offset), when the
-//! nearest points of the two cells are closer than that reach, so every
-//! pair of particles within max(h_a, h_b) is in exactly one linked cell
-//! pair (or in one cell).
+//! is linked when the nearest points of the two cells are closer than the
+//! larger reach: from the cell whose reach covers the gap, or, when both
+//! do, from the side whose offset is in the half stencil; so every pair of
+//! particles within max(h_a, h_b) is in exactly one linked cell pair (or
+//! in one cell).
 
 use crate::domain::Domain;
 use crate::error::{Error, Result};
@@ -366,16 +366,14 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         static GENERATION: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
         self.generation = GENERATION.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         self.full_built = false;
-        self.build_full_links();
     }
 
     /// Calls `f` with every half link of occupied cell `cell`: the cells B
-    /// (with image) whose nearest point is closer than this cell's reach R,
-    /// and that come after it in the order (R, cell index) or are its own
-    /// image at a half-stencil offset.
+    /// (with image) whose nearest point is closer than this cell's reach,
+    /// unless B's reach covers the gap too and the offset is not in the half
+    /// stencil (its last non-zero component positive): then B links.
     fn half_links_of(&self, cell: usize, mut f: impl FnMut(Link)) {
         let r = self.cell_reach[cell].to_f64();
-        let key = (r, cell);
         let cc = self.coords(cell);
         // Offsets per axis: enough cells to cover r, plus a slack of 1e-3
         // cell for the rounding of positions to cells.
@@ -416,13 +414,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             if self.cell_start[nb.cell] == self.cell_end[nb.cell] {
                 continue;
             }
-            let other = (self.cell_reach[nb.cell].to_f64(), nb.cell);
-            let mine = if nb.cell == cell {
-                // Its own image: one of the two opposite offsets.
-                off.iter().rev().find(|&&v| v != 0).is_some_and(|&v| v > 0)
-            } else {
-                other < key
-            };
+            // Both reaches cover the gap: the half-stencil offset links
+            // (as in a uniform grid, so linked cells tend to follow each
+            // other in memory); else the one whose reach covers it.
+            let r_other = self.cell_reach[nb.cell].to_f64();
+            let half = off.iter().rev().find(|&&v| v != 0).is_some_and(|&v| v > 0);
+            let mine = d2 >= r_other * r_other || half;
             if mine {
                 f(Link {
                     cell: nb.cell as u32,

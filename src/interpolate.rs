@@ -139,6 +139,7 @@ pub fn at_particles<T: Real, const D: usize>(
     grid.plan(domain, &q.pos, h_max * T::from_f64(1.0001))?;
     grid.sort_and_fill(&mut q, &mut Vec::new());
     grid.link(&q.h, 1.0);
+    grid.build_full_links();
     let sorted: Vec<T> = q.id.iter().map(|&i| field[i as usize]).collect();
     let inter = Interpolate {
         field: &sorted,

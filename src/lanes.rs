@@ -28,9 +28,6 @@ pub const MAX_LANES: usize = 16;
 
 macro_rules! lanes_num {
     ($v:ident, $t:ty, $n:literal) => {
-        lanes_num!($v, $t, $n, {});
-    };
-    ($v:ident, $t:ty, $n:literal, {$($extra:item)*}) => {
         impl Num for $v {
             type Scalar = $t;
             type Mask = $v;
@@ -100,14 +97,9 @@ macro_rules! lanes_num {
                 m.any()
             }
             #[inline(always)]
-            fn bitmask(m: $v) -> u32 {
-                m.to_bitmask()
-            }
-            #[inline(always)]
             fn rsqrt(self) -> Self {
                 FastRsqrt::fast_rsqrt(self)
             }
-            $($extra)*
         }
     };
 }
@@ -147,159 +139,9 @@ rsqrt_exact!(f64x4);
 rsqrt_exact!(f64x8);
 
 lanes_num!(f32x8, f32, 8);
-lanes_num!(f64x4, f64, 4);
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 lanes_num!(f32x16, f32, 16);
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+lanes_num!(f64x4, f64, 4);
 lanes_num!(f64x8, f64, 8);
-
-// With AVX-512 the engine's gathers of b's fields and scatters of b's sums
-// are single instructions (vgatherdps / vscatterdps and the pd forms)
-// instead of 8-16 scalar loads and stores each.
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-lanes_num!(f32x16, f32, 16, {
-    #[inline(always)]
-    fn gather(s: &[f32], idx: &[u32]) -> Self {
-        avx512::gather_f32(s, idx)
-    }
-    #[inline(always)]
-    fn scatter_combine(self, s: &mut [f32], idx: &[u32], offset: u32, mask: u32, is_max: bool) {
-        avx512::scatter_combine_f32(self, s, idx, offset, mask, is_max)
-    }
-});
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-lanes_num!(f64x8, f64, 8, {
-    #[inline(always)]
-    fn gather(s: &[f64], idx: &[u32]) -> Self {
-        avx512::gather_f64(s, idx)
-    }
-    #[inline(always)]
-    fn scatter_combine(self, s: &mut [f64], idx: &[u32], offset: u32, mask: u32, is_max: bool) {
-        avx512::scatter_combine_f64(self, s, idx, offset, mask, is_max)
-    }
-});
-
-/// Hardware gathers and scatters. Every index is checked against the slice
-/// length (one vector compare) before memory is touched, so these are as
-/// safe as the scalar loops they replace; tests/simd_vs_scalar.rs and
-/// tests/neighbours.rs compare them with the scalar engine, and the unit
-/// tests below with plain indexing.
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-mod avx512 {
-    use std::arch::x86_64::*;
-    use wide::{f32x16, f64x8};
-
-    // SAFETY (every `unsafe` below, for the intrinsics as such): this
-    // module is compiled only when the build target has AVX-512F, so the
-    // instructions exist on every machine the binary is built for.
-
-    /// Lane vector of wide as the intrinsics' register type and back:
-    /// both are 64 bytes of plain lanes, any bit pattern valid.
-    #[inline(always)]
-    fn to_m512(x: f32x16) -> __m512 {
-        // SAFETY: same size, both plain-data vectors of 16 f32.
-        unsafe { std::mem::transmute::<f32x16, __m512>(x) }
-    }
-    #[inline(always)]
-    fn from_m512(x: __m512) -> f32x16 {
-        // SAFETY: as in `to_m512`.
-        unsafe { std::mem::transmute::<__m512, f32x16>(x) }
-    }
-    #[inline(always)]
-    fn to_m512d(x: f64x8) -> __m512d {
-        // SAFETY: same size, both plain-data vectors of 8 f64.
-        unsafe { std::mem::transmute::<f64x8, __m512d>(x) }
-    }
-    #[inline(always)]
-    fn from_m512d(x: __m512d) -> f64x8 {
-        // SAFETY: as in `to_m512d`.
-        unsafe { std::mem::transmute::<__m512d, f64x8>(x) }
-    }
-
-    /// The 16 indices, minus `offset`, as a vector, after checking that the
-    /// lanes of `mask` lie inside a slice of length `len`.
-    #[inline(always)]
-    fn indices16(idx: &[u32], offset: u32, len: usize, mask: u16) -> __m512i {
-        let idx: &[u32; 16] = idx[..16].try_into().unwrap();
-        // SAFETY: reads the 64 bytes of a [u32; 16] (unaligned load); AVX-512F
-        // is present (see above).
-        let outside = unsafe {
-            let v = _mm512_loadu_si512(idx.as_ptr().cast());
-            let v = _mm512_sub_epi32(v, _mm512_set1_epi32(offset as i32));
-            // Unsigned compare: an index below `offset` wraps and fails too.
-            let limit = _mm512_set1_epi32(len.min(i32::MAX as usize) as i32);
-            (_mm512_mask_cmpge_epu32_mask(mask, v, limit), v)
-        };
-        assert!(outside.0 == 0, "gather/scatter index out of bounds");
-        outside.1
-    }
-
-    #[inline(always)]
-    pub fn gather_f32(s: &[f32], idx: &[u32]) -> f32x16 {
-        let v = indices16(idx, 0, s.len(), u16::MAX);
-        // SAFETY: every lane's index was checked to be < s.len() above; the
-        // gather reads those 16 elements of `s` and nothing else.
-        from_m512(unsafe { _mm512_i32gather_ps::<4>(v, s.as_ptr()) })
-    }
-
-    #[inline(always)]
-    pub fn scatter_combine_f32(x: f32x16, s: &mut [f32], idx: &[u32], offset: u32, mask: u32, is_max: bool) {
-        let mask = mask as u16;
-        if mask == 0 {
-            return;
-        }
-        let v = indices16(idx, offset, s.len(), mask);
-        let x = to_m512(x);
-        // SAFETY: the lanes of `mask` hold indices < s.len() (checked
-        // above); the masked gather and scatter touch only those elements.
-        // The caller guarantees distinct indices, so the read-modify-write
-        // of one lane never overlaps another's.
-        unsafe {
-            let old = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), mask, v, s.as_ptr());
-            let new = if is_max { _mm512_max_ps(old, x) } else { _mm512_add_ps(old, x) };
-            _mm512_mask_i32scatter_ps::<4>(s.as_mut_ptr(), mask, v, new);
-        }
-    }
-
-    /// The first 8 indices, minus `offset`, checked as in `indices16`.
-    #[inline(always)]
-    fn indices8(idx: &[u32], offset: u32, len: usize, mask: u8) -> __m256i {
-        let idx: &[u32; 8] = idx[..8].try_into().unwrap();
-        // SAFETY: reads the 32 bytes of a [u32; 8]; AVX-512F/VL present.
-        let outside = unsafe {
-            let v = _mm256_loadu_si256(idx.as_ptr().cast());
-            let v = _mm256_sub_epi32(v, _mm256_set1_epi32(offset as i32));
-            let limit = _mm256_set1_epi32(len.min(i32::MAX as usize) as i32);
-            (_mm256_mask_cmpge_epu32_mask(mask, v, limit), v)
-        };
-        assert!(outside.0 == 0, "gather/scatter index out of bounds");
-        outside.1
-    }
-
-    #[inline(always)]
-    pub fn gather_f64(s: &[f64], idx: &[u32]) -> f64x8 {
-        let v = indices8(idx, 0, s.len(), u8::MAX);
-        // SAFETY: every lane's index was checked to be < s.len() above.
-        from_m512d(unsafe { _mm512_i32gather_pd::<8>(v, s.as_ptr()) })
-    }
-
-    #[inline(always)]
-    pub fn scatter_combine_f64(x: f64x8, s: &mut [f64], idx: &[u32], offset: u32, mask: u32, is_max: bool) {
-        let mask = mask as u8;
-        if mask == 0 {
-            return;
-        }
-        let v = indices8(idx, offset, s.len(), mask);
-        let x = to_m512d(x);
-        // SAFETY: as in `scatter_combine_f32`: checked indices of the set
-        // lanes, distinct by the caller's guarantee.
-        unsafe {
-            let old = _mm512_mask_i32gather_pd::<8>(_mm512_setzero_pd(), mask, v, s.as_ptr());
-            let new = if is_max { _mm512_max_pd(old, x) } else { _mm512_add_pd(old, x) };
-            _mm512_mask_i32scatter_pd::<8>(s.as_mut_ptr(), mask, v, new);
-        }
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -61,34 +61,6 @@ pub trait Num:
     fn lane_range(lo: usize, hi: usize) -> Self::Mask;
     /// Whether any lane of `m` is set (lets the engine skip empty blocks).
     fn any(m: Self::Mask) -> bool;
-    /// The mask as bits, lane i in bit i (the engine compacts the pairs
-    /// within reach into full lane vectors with it).
-    fn bitmask(m: Self::Mask) -> u32;
-    /// Lane i from `s[idx[i]]` (`idx` holds at least `LANES` indices into
-    /// `s`; panics on one out of bounds).
-    #[inline(always)]
-    fn gather(s: &[Self::Scalar], idx: &[u32]) -> Self {
-        let mut buf = [<Self::Scalar as Default>::default(); crate::lanes::MAX_LANES];
-        for (b, &i) in buf.iter_mut().zip(&idx[..Self::LANES]) {
-            *b = s[i as usize];
-        }
-        Self::load(&buf, 0)
-    }
-    /// For every lane i set in `mask`: `s[idx[i] - offset]` combined with
-    /// lane i of `self` (sum, or maximum with `is_max`). The indices of the
-    /// set lanes must be distinct; panics on one out of bounds.
-    #[inline(always)]
-    fn scatter_combine(self, s: &mut [Self::Scalar], idx: &[u32], offset: u32, mask: u32, is_max: bool) {
-        let mut buf = [<Self::Scalar as Default>::default(); crate::lanes::MAX_LANES];
-        self.store(&mut buf, 0);
-        let mut bits = mask;
-        while bits != 0 {
-            let l = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            let o = &mut s[(idx[l] - offset) as usize];
-            *o = if is_max { o.max(buf[l]) } else { *o + buf[l] };
-        }
-    }
     /// 1 / sqrt(self): exact on scalars and f64 lanes; on f32 lanes the
     /// hardware estimate refined by one Newton step (relative error ~1e-7,
     /// one multiply chain instead of a square root and a division).
@@ -203,14 +175,6 @@ macro_rules! scalar_num {
             #[inline(always)]
             fn any(m: bool) -> bool {
                 m
-            }
-            #[inline(always)]
-            fn bitmask(m: bool) -> u32 {
-                u32::from(m)
-            }
-            #[inline(always)]
-            fn gather(s: &[$t], idx: &[u32]) -> Self {
-                s[idx[0] as usize]
             }
         }
 

@@ -172,6 +172,7 @@ mod tests {
         grid.sort_and_fill(&mut p, &mut Vec::new());
         p.h.iter_mut().for_each(|h| *h = support);
         grid.link(&p.h, 1.0);
+        grid.build_full_links();
         let mut s = Schedule::new(chunk);
         s.plan(&grid, n);
         assert!(

@@ -419,7 +419,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 p.pressure.par_chunks_mut(MIN_LEN),
                 p.sound_speed.par_chunks_mut(MIN_LEN),
                 (p.rho.par_chunks(MIN_LEN), p.u_pred.par_chunks(MIN_LEN)),
-                (h_inv.par_chunks_mut(MIN_LEN), p_rho2.par_chunks_mut(MIN_LEN)),
+                (
+                    h_inv.par_chunks_mut(MIN_LEN),
+                    p_rho2.par_chunks_mut(MIN_LEN),
+                ),
                 p.h.par_chunks(MIN_LEN),
             )
                 .into_par_iter()
@@ -472,6 +475,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// One density pass: symmetric over everybody, or a gather over the
     /// particles still iterating (`self.active`).
     fn density_pass(&mut self, everybody: bool) {
+        if !everybody {
+            let start = Instant::now();
+            self.grid.build_full_links();
+            self.stats.time_neighbours += start.elapsed().as_secs_f64();
+        }
         let p = &self.particles;
         self.h_inv.resize(p.len(), T::splat(Default::default()));
         let one = T::from_f64(1.0);
@@ -492,6 +500,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if everybody {
             run.symmetric(&mut self.engine, geo, &inter, &mut self.density_out);
         } else {
+            debug_assert!(self.grid.has_full_links());
             run.gather(
                 &mut self.engine,
                 geo,

@@ -212,6 +212,7 @@ fn pair_case<const D: usize>(name: &str, pair: &Pair<D>) -> f64 {
     grid.plan(&Domain::open(), &p.pos, h_max).unwrap();
     grid.sort_and_fill(&mut p, &mut Vec::new());
     grid.link(&p.h, 1.0);
+    grid.build_full_links();
     let force = Force::of(&p, 1.0, 2.0);
     let geo = Geometry::of(&p);
     let mut sym = vec![Vec::new(); D + 3];
@@ -402,6 +403,7 @@ fn pressure_force_is_repulsive() {
     grid.plan(&Domain::open(), &p.pos, 0.6).unwrap();
     grid.sort_and_fill(&mut p, &mut Vec::new());
     grid.link(&p.h, 1.0);
+    grid.build_full_links();
     let force = Force::of(&p, 1.0, 2.0);
     let mut out = vec![Vec::new(); 5];
     engine::symmetric_scalar(&grid, Geometry::of(&p), &force, &mut out);

@@ -42,7 +42,9 @@ fn engine_is_deterministic<T: Real, V: Num<Scalar = T>, const D: usize>(side: us
     let (p, domain) = particles::<T, D>(Layout::Random, side, true, 5);
     let sim = Simulation::new(p, domain, Config::new(D, 5.0 / 3.0)).unwrap();
     let p = &sim.particles;
-    let grid = sim.grid();
+    let mut grid = sim.grid().clone();
+    grid.build_full_links();
+    let grid = &grid;
     let geo = Geometry::of(p);
     let dens = Density::of(p);
     let force = Force::of(p, T::from_f64(1.0), T::from_f64(2.0));

@@ -160,6 +160,7 @@ fn check_spread<const D: usize>(
     grid.plan(&domain, &p.pos, cell_h).unwrap();
     grid.sort_and_fill(&mut p, &mut Vec::new());
     grid.link(&p.h, 1.0);
+    grid.build_full_links();
     for (i, &h) in p.h.iter().enumerate() {
         let reach = grid.cell_reach[grid.cell_of[i] as usize];
         assert!(
@@ -359,6 +360,7 @@ fn clustered_across_periodic_edge() {
     grid.plan(&domain, &p.pos, 0.1).unwrap();
     grid.sort_and_fill(&mut p, &mut Vec::new());
     grid.link(&p.h, 1.0);
+    grid.build_full_links();
     let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
     let inter = CountIds { id: &id };
     let geo = Geometry::of(&p);

@@ -30,7 +30,9 @@ fn sim<T: Real, const D: usize>(
 /// Engine passes on lanes `V` against the reference on the same particles.
 fn passes_match<T: Real, V: Num<Scalar = T>, const D: usize>(sim: &Simulation<T, D>, what: &str) {
     let p = &sim.particles;
-    let grid = sim.grid();
+    let mut grid = sim.grid().clone();
+    grid.build_full_links();
+    let grid = &grid;
     let geo = Geometry::of(p);
     let mut eng = Engine::<T>::new();
     eng.schedule.chunk_particles = 48;
