@@ -99,7 +99,7 @@ pub struct Simulation<T: Real, const D: usize> {
     active: Vec<u32>,
     bracket: Vec<(T, T)>,
     engine: Engine<T>,
-    pool: Option<rayon::ThreadPool>,
+    pool: Pool,
     /// Per active particle: the next h (NaN when converged).
     newton: Vec<T>,
     /// A sample of h, for the typical h that sizes the cells.
@@ -230,6 +230,23 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             });
         }
         let start = Instant::now();
+        // One entry into the pool per step: the passes inside run there
+        // without a hand-off each.
+        let pool = std::mem::replace(&mut self.pool, Pool::Global);
+        let result = in_pool(&pool, || self.advance(dt));
+        self.pool = pool;
+        result?;
+        let mut d = self.diagnostics();
+        d.dt = dt;
+        let st = &mut self.stats;
+        st.time_other =
+            start.elapsed().as_secs_f64() - st.time_neighbours - st.time_density - st.time_force;
+        Ok(d)
+    }
+
+    /// DRIFT1, CALCFORCES, KICK, DRIFT2 and the next dt (inside the pool:
+    /// `self.pool` is `Global` meanwhile, so nested loops run inline).
+    fn advance(&mut self, dt: f64) -> Result<()> {
         self.drift1(dt);
         self.calc_forces()?;
         self.kick(dt)?;
@@ -237,12 +254,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.time += dt;
         self.steps += 1;
         self.next_dt = self.courant_dt()?;
-        let mut d = self.diagnostics();
-        d.dt = dt;
-        let st = &mut self.stats;
-        st.time_other =
-            start.elapsed().as_secs_f64() - st.time_neighbours - st.time_density - st.time_force;
-        Ok(d)
+        Ok(())
     }
 
     /// Steps until `t_end`, calling `observer` after each step; stops early
@@ -265,7 +277,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let half = T::from_f64(0.5 * dt);
         let p = &mut self.particles;
         let domain = &self.domain;
-        in_pool(self.pool.as_ref(), || {
+        in_pool(&self.pool, || {
             for k in 0..D {
                 (p.pos[k].par_iter_mut(), p.vel_pred[k].par_iter_mut())
                     .into_par_iter()
@@ -293,7 +305,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let hi = T::from_f64(1.25);
             let one = T::from_f64(1.0);
             let d = T::from_f64(D as f64);
-            in_pool(self.pool.as_ref(), || {
+            in_pool(&self.pool, || {
                 (p.h.par_iter_mut(), p.drho_dt.par_iter(), p.rho.par_iter())
                     .into_par_iter()
                     .with_min_len(MIN_LEN)
@@ -310,7 +322,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let p = &mut self.particles;
         let zero = T::splat(Default::default());
         let evolves = self.config.eos.evolves_energy();
-        let bad = in_pool(self.pool.as_ref(), || {
+        let bad = in_pool(&self.pool, || {
             for k in 0..D {
                 (p.vel[k].par_iter_mut(), p.acc[k].par_iter())
                     .into_par_iter()
@@ -348,7 +360,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let half = T::from_f64(0.5 * dt);
         let p = &mut self.particles;
         let domain = &self.domain;
-        in_pool(self.pool.as_ref(), || {
+        in_pool(&self.pool, || {
             for k in 0..D {
                 (p.pos[k].par_iter_mut(), p.vel[k].par_iter())
                     .into_par_iter()
@@ -367,7 +379,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let p = &self.particles;
         let (cfl, evolves) = (self.config.cfl, self.config.eos.evolves_energy());
         // A minimum: exact, so the same for any split.
-        let dt = in_pool(self.pool.as_ref(), || {
+        let dt = in_pool(&self.pool, || {
             (0..p.len())
                 .into_par_iter()
                 .with_min_len(MIN_LEN)
@@ -414,7 +426,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // The permutation scratch holds P/rho^2 during the force pass.
         self.scratch.resize(n, zero);
         let (h_inv, p_rho2) = (&mut self.h_inv, &mut self.scratch);
-        in_pool(self.pool.as_ref(), || {
+        in_pool(&self.pool, || {
             (
                 p.pressure.par_chunks_mut(MIN_LEN),
                 p.sound_speed.par_chunks_mut(MIN_LEN),
@@ -442,7 +454,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let geo = Geometry::of(p);
         let run = Passes {
             simd: self.config.simd,
-            pool: self.pool.as_ref(),
+            pool: &self.pool,
             grid: &self.grid,
         };
         run.symmetric(&mut self.engine, geo, &force, &mut self.force_out);
@@ -484,7 +496,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.h_inv.resize(p.len(), T::splat(Default::default()));
         let one = T::from_f64(1.0);
         let h_inv = &mut self.h_inv;
-        in_pool(self.pool.as_ref(), || {
+        in_pool(&self.pool, || {
             (h_inv.par_iter_mut(), p.h.par_iter())
                 .into_par_iter()
                 .with_min_len(MIN_LEN)
@@ -494,7 +506,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let geo = Geometry::of(p);
         let run = Passes {
             simd: self.config.simd,
-            pool: self.pool.as_ref(),
+            pool: &self.pool,
             grid: &self.grid,
         };
         if everybody {
@@ -570,7 +582,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             T::from_f64(typical * CELL_MARGIN),
         )?;
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
-        in_pool(self.pool.as_ref(), || {
+        in_pool(&self.pool, || {
             grid.sort_and_fill(particles, scratch);
             grid.link(&particles.h, REACH_MARGIN);
         });
@@ -584,7 +596,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let start = Instant::now();
         self.check_h()?;
         let (grid, particles) = (&mut self.grid, &self.particles);
-        in_pool(self.pool.as_ref(), || grid.link(&particles.h, REACH_MARGIN));
+        in_pool(&self.pool, || grid.link(&particles.h, REACH_MARGIN));
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
         Ok(())
     }
@@ -625,7 +637,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let (p, out) = (&self.particles, &self.density_out);
             let (active, bracket, newton) = (&self.active, &mut self.bracket, &mut self.newton);
             let neighbours = self.config.neighbours;
-            in_pool(self.pool.as_ref(), || {
+            in_pool(&self.pool, || {
                 active
                     .par_iter()
                     .zip(bracket.par_iter_mut())
@@ -788,7 +800,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         time: f64,
         steps: u64,
         next_dt: f64,
-        pool: Option<rayon::ThreadPool>,
+        pool: Pool,
     ) -> Self {
         Simulation {
             particles,
@@ -817,7 +829,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
 /// pool (or rayon's global one), or the sequential scalar reference.
 struct Passes<'a, T: Real, const D: usize> {
     simd: bool,
-    pool: Option<&'a rayon::ThreadPool>,
+    pool: &'a Pool,
     grid: &'a CellGrid<T, D>,
 }
 
@@ -858,26 +870,54 @@ impl<T: Real, const D: usize> Passes<'_, T, D> {
     }
 }
 
-/// Runs `f` in `pool`, or in rayon's global pool.
-fn in_pool<R: Send>(pool: Option<&rayon::ThreadPool>, f: impl FnOnce() -> R + Send) -> R {
+/// Where the parallel loops of a simulation run.
+enum Pool {
+    /// rayon's global pool (`threads = 0`).
+    Global,
+    /// The simulation's own pool of `threads >= 2` workers.
+    Own(rayon::ThreadPool),
+    /// One thread, the caller's own: no hand-off to a worker and back per
+    /// pass or step (see [`caller_pool`]).
+    Caller,
+}
+
+thread_local! {
+    /// Per thread, a one-worker rayon pool whose worker is that thread
+    /// itself, so `install` runs inline: a 1-thread simulation pays no
+    /// synchronisation. Built on first use; where the thread cannot join a
+    /// pool of its own (it already is a rayon worker), an ordinary
+    /// one-thread pool instead.
+    static CALLER_POOL: rayon::ThreadPool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .use_current_thread()
+        .build()
+        .or_else(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build())
+        .expect("cannot start a one-thread rayon pool");
+}
+
+/// Runs `f` in `pool` (nested calls inside it run inline).
+fn in_pool<R: Send>(pool: &Pool, f: impl FnOnce() -> R + Send) -> R {
     match pool {
-        Some(p) => p.install(f),
-        None => f(),
+        Pool::Global => f(),
+        Pool::Own(p) => p.install(f),
+        Pool::Caller => CALLER_POOL.with(|p| p.install(f)),
     }
 }
 
-/// The simulation's own pool of `config.threads` workers (None for 0: rayon's global pool).
-fn thread_pool(config: &Config) -> Result<Option<rayon::ThreadPool>> {
-    if config.threads == 0 {
-        return Ok(None);
+/// The pool for `config.threads`: rayon's global one for 0, the caller's
+/// thread for 1, a pool of its own otherwise.
+fn thread_pool(config: &Config) -> Result<Pool> {
+    match config.threads {
+        0 => Ok(Pool::Global),
+        1 => Ok(Pool::Caller),
+        n => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map(Pool::Own)
+            .map_err(|e| Error::InvalidConfig {
+                name: "threads",
+                value: n.to_string(),
+                reason: format!("cannot start the thread pool: {e}"),
+            }),
     }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(config.threads)
-        .build()
-        .map(Some)
-        .map_err(|e| Error::InvalidConfig {
-            name: "threads",
-            value: config.threads.to_string(),
-            reason: format!("cannot start the thread pool: {e}"),
-        })
 }

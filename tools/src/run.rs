@@ -105,8 +105,9 @@ pub struct RunArgs {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
-    /// Precision.
-    #[arg(long, value_enum, default_value_t = Precision::F64)]
+    /// Precision (default f32: for the README's Sedov blast it gives the
+    /// same shock radius and energy error as f64, at twice the lanes).
+    #[arg(long, value_enum, default_value_t = Precision::F32)]
     pub precision: Precision,
     /// SIMD pair loops (off: the scalar reference path).
     #[arg(long, value_enum, default_value_t = Switch::On)]
