@@ -3,15 +3,21 @@
 use simd_sph::{Domain, Particles, Real};
 use simd_sph_tools::snapshot::Snapshot;
 
-/// The state of a run as a snapshot (all fields, f64).
-pub fn to_snapshot<T: Real, const D: usize>(
+/// The particles `range` of a run as a snapshot (all fields, f64).
+pub fn to_snapshot_range<T: Real, const D: usize>(
     p: &Particles<T, D>,
     domain: &Domain<T, D>,
     gamma: f64,
     time: f64,
     step: u64,
+    range: std::ops::Range<usize>,
 ) -> Snapshot {
-    let f = |v: &[T]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
+    let f = |v: &[T]| {
+        v[range.clone()]
+            .iter()
+            .map(|x| x.to_f64())
+            .collect::<Vec<f64>>()
+    };
     let axis = |k: usize, v: &[Vec<T>; D]| if k < D { f(&v[k]) } else { Vec::new() };
     let mut box_size = [0.0; 3];
     let mut periodic = [false; 3];
@@ -28,7 +34,7 @@ pub fn to_snapshot<T: Real, const D: usize>(
         box_size,
         periodic,
         gamma,
-        id: p.id.clone(),
+        id: p.id[range.clone()].to_vec(),
         pos: [axis(0, &p.pos), axis(1, &p.pos), axis(2, &p.pos)],
         vel: [axis(0, &p.vel), axis(1, &p.vel), axis(2, &p.vel)],
         mass: f(&p.mass),

@@ -142,11 +142,25 @@ pub fn snapshot_header(snap: &Snapshot) -> String {
 /// dumped for a post-mortem (the reader will reject it, naming the value).
 /// An existing file is replaced only once the new one is complete.
 pub fn write_snapshot(path: &Path, snap: &Snapshot, meta: MetaLine) -> Result<(), CsvError> {
-    snap.check_shape()
-        .map_err(|error| CsvError::new(path, CsvErrorKind::Invalid { line: None, error }))?;
+    write_snapshot_parts(path, snap, std::iter::empty(), meta)
+}
+
+/// Writes `first` and then the particles of `rest`, consecutive parts of
+/// one snapshot (the same fields; `first` gives time, step, box and the
+/// header), as one CSV file: a large state is written part by part
+/// without a whole second copy of it in f64.
+pub fn write_snapshot_parts(
+    path: &Path,
+    first: &Snapshot,
+    rest: impl IntoIterator<Item = Snapshot>,
+    meta: MetaLine,
+) -> Result<(), CsvError> {
     let io_err = |e| CsvError::new(path, CsvErrorKind::Io(e));
+    let invalid = |error| CsvError::new(path, CsvErrorKind::Invalid { line: None, error });
+    first.check_shape().map_err(invalid)?;
     atomic::replace_streaming(path, io_err, |w| {
         let mut line = String::with_capacity(256);
+        let snap = first;
         if meta == MetaLine::Write {
             line.push_str(META_TAG);
             line.push_str(&format!(" dim={} time=", snap.dim));
@@ -163,19 +177,35 @@ pub fn write_snapshot(path: &Path, snap: &Snapshot, meta: MetaLine) -> Result<()
             let p = snap.periodic.map(|b| if b { "1" } else { "0" });
             line.push_str(&format!(" periodic={}\n", p.join(",")));
         }
-        line.push_str(&snapshot_header(snap));
+        let header = snapshot_header(snap);
+        line.push_str(&header);
         line.push('\n');
         w.write_all(line.as_bytes()).map_err(io_err)?;
-        let fields = snap.float_fields();
-        for i in 0..snap.len() {
-            line.clear();
-            line.push_str(&snap.id[i].to_string());
-            for (_, v) in &fields {
-                line.push(',');
-                push_f64(&mut line, v[i]);
+        let mut write_rows = |snap: &Snapshot| -> Result<(), CsvError> {
+            let fields = snap.float_fields();
+            for i in 0..snap.len() {
+                line.clear();
+                line.push_str(&snap.id[i].to_string());
+                for (_, v) in &fields {
+                    line.push(',');
+                    push_f64(&mut line, v[i]);
+                }
+                line.push('\n');
+                w.write_all(line.as_bytes()).map_err(io_err)?;
             }
-            line.push('\n');
-            w.write_all(line.as_bytes()).map_err(io_err)?;
+            Ok(())
+        };
+        write_rows(first)?;
+        for part in rest {
+            part.check_shape().map_err(invalid)?;
+            if snapshot_header(&part) != header {
+                return Err(invalid(crate::snapshot::SnapshotError::Header {
+                    name: "snapshot part",
+                    value: part.len() as f64,
+                    rule: "every part must have the fields of the first",
+                }));
+            }
+            write_rows(&part)?;
         }
         Ok(())
     })
@@ -796,6 +826,43 @@ mod tests {
             } => assert_eq!(column, "u"),
             k => panic!("{k:?}"),
         }
+    }
+
+    /// A snapshot written in parts is the file written whole.
+    #[test]
+    fn parts_write_the_same_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let whole = sample(2, 7);
+        let part = |r: std::ops::Range<usize>| {
+            let mut s = whole.clone();
+            let cut = |v: &mut Vec<f64>| *v = v[r.clone()].to_vec();
+            s.id = s.id[r.clone()].to_vec();
+            for k in 0..2 {
+                cut(&mut s.pos[k]);
+                cut(&mut s.vel[k]);
+            }
+            cut(&mut s.mass);
+            cut(&mut s.u);
+            for o in [&mut s.h, &mut s.rho, &mut s.p].into_iter().flatten() {
+                cut(o);
+            }
+            s
+        };
+        let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
+        write_snapshot(&a, &whole, MetaLine::Write).unwrap();
+        write_snapshot_parts(&b, &part(0..3), [part(3..5), part(5..7)], MetaLine::Write).unwrap();
+        assert_eq!(
+            fs::read_to_string(&a).unwrap(),
+            fs::read_to_string(&b).unwrap()
+        );
+        // A part with other fields is refused and the file left as it was.
+        let mut odd = part(3..7);
+        odd.p = None;
+        assert!(write_snapshot_parts(&b, &part(0..3), [odd], MetaLine::Write).is_err());
+        assert_eq!(
+            fs::read_to_string(&a).unwrap(),
+            fs::read_to_string(&b).unwrap()
+        );
     }
 
     #[test]

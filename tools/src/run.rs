@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use simd_sph::ic::{self, Setup, State};
 use simd_sph::{Config, DensityMethod, Domain, Real, Simulation};
 use simd_sph_tools::checkpoint;
-use simd_sph_tools::csv::{self, DiagnosticsRow, DiagnosticsWriter};
+use simd_sph_tools::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine};
 use simd_sph_tools::snapshot::Snapshot;
 
 use crate::convert;
@@ -374,9 +374,29 @@ fn write_snapshots<T: Real, const D: usize>(
     stem: &str,
     formats: &[SnapFormat],
 ) -> anyhow::Result<()> {
-    let snap = convert::to_snapshot(&sim.particles, &sim.domain, plan.gamma, sim.time, sim.steps);
+    let part = |r: std::ops::Range<usize>| {
+        convert::to_snapshot_range(
+            &sim.particles,
+            &sim.domain,
+            plan.gamma,
+            sim.time,
+            sim.steps,
+            r,
+        )
+    };
+    let n = sim.particles.len();
+    // CSV goes out in parts of this many particles (no f64 copy of the
+    // whole state); the other formats need whole arrays.
+    const PART: usize = 1 << 16;
+    let mut whole = None;
     for f in formats {
-        f.write(&plan.out.join(format!("{stem}.{}", f.extension())), &snap)?;
+        let path = plan.out.join(format!("{stem}.{}", f.extension()));
+        if *f == SnapFormat::Csv {
+            let rest = (PART..n).step_by(PART).map(|s| part(s..(s + PART).min(n)));
+            csv::write_snapshot_parts(&path, &part(0..PART.min(n)), rest, MetaLine::Write)?;
+        } else {
+            f.write(&path, whole.get_or_insert_with(|| part(0..n)))?;
+        }
     }
     Ok(())
 }
