@@ -38,7 +38,7 @@ enum Command {
     Render(Box<render::RenderArgs>),
     /// Plot rho, v, P and u of a snapshot's particles against x or radius, with an exact solution.
     Plot(Box<plot::PlotArgs>),
-    /// Time the fixed benchmark problems (uniform boxes; SIMD vs scalar, 1 vs 2 threads) and print one table.
+    /// Time full steps of run problems (Sedov job, KH, uniform boxes; SIMD vs scalar, 1 vs 2 threads); --overhead: small problems' per-step cost.
     Bench(bench::BenchArgs),
 }
 

@@ -156,7 +156,8 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
-    fn default_dim(&self) -> usize {
+    /// The dimension without --dim or --ic: 2, 1 for sod.
+    pub(crate) fn default_dim(&self) -> usize {
         if self.problem == Some(Problem::Sod) {
             1
         } else {
@@ -398,10 +399,21 @@ fn write_frame<T: Real, const D: usize>(sim: &Simulation<T, D>, plan: &Plan) -> 
 /// snapshots there, so that `simd-sph plot` can find the exact solution.
 pub const RUN_FILE: &str = "run.txt";
 
-fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> anyhow::Result<()> {
+/// The initial conditions and name of the run, its end time and Config:
+/// `simd-sph bench` starts its problems here too, so it measures exactly
+/// what `run` runs.
+pub(crate) fn prepare<T: Real, const D: usize>(
+    args: &RunArgs,
+    ic: Option<Snapshot>,
+) -> anyhow::Result<(Setup<T, D>, String, f64, Config)> {
     let (s, name) = setup::<T, D>(args, ic)?;
     let t_end = args.t_end.unwrap_or(s.t_end);
     let cfg = config(args, D, s.gamma);
+    Ok((s, name, t_end, cfg))
+}
+
+fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> anyhow::Result<()> {
+    let (s, name, t_end, cfg) = prepare::<T, D>(args, ic)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating the output directory {}", args.out.display()))?;
     let t_setup = Instant::now();

@@ -1,55 +1,90 @@
-//! `simd-sph bench --quick`: the table has its shape (columns, one row per
-//! problem and configuration, numbers where numbers belong). Timings are
-//! not checked: they depend on the machine and its load.
+//! `simd-sph bench --quick` and `--overhead --quick`: the tables have their
+//! shape (columns, one row per problem and configuration, numbers where
+//! numbers belong), and the Sedov job is the one `simd-sph run` runs.
+//! Timings are not checked: they depend on the machine and its load.
 
 mod common;
 
-use common::{fails, ok};
+use common::{dir, fails, ok, s};
+
+/// The Markdown table rows of `out` (header, separator, rows), as cells.
+fn table(out: &str) -> Vec<Vec<&str>> {
+    out.lines()
+        .filter(|l| l.starts_with('|'))
+        .map(|l| l.trim_matches('|').split('|').map(str::trim).collect())
+        .collect()
+}
+
+/// The cell as a number, or a panic naming row and column.
+fn number(row: &[&str], i: usize, name: &str, col: usize) -> f64 {
+    row[col]
+        .parse()
+        .unwrap_or_else(|e| panic!("row {i} {name}: {:?}: {e}", row[col]))
+}
+
+/// A ratio column: a positive number where it applies, "-" elsewhere.
+fn check_ratio(row: &[&str], i: usize, name: &str, col: usize, applies: bool) {
+    if applies {
+        let r = number(row, i, name, col);
+        assert!(r.is_finite() && r > 0.0, "row {i} {name} = {r}");
+    } else {
+        assert_eq!(row[col], "-", "row {i} {name}");
+    }
+}
 
 #[test]
 fn quick_bench_prints_one_table() {
     let out = ok(&["bench", "--quick", "--steps", "2", "--warmup", "1"]);
-    let table: Vec<Vec<&str>> = out
-        .lines()
-        .filter(|l| l.starts_with('|'))
-        .map(|l| l.trim_matches('|').split('|').map(str::trim).collect())
-        .collect();
+    let table = table(&out);
     let header = &table[0];
-    assert_eq!(header.len(), 18, "{out}");
-    for name in [
+    let columns = [
         "problem",
         "N",
         "neighbours",
         "pair eff.",
+        "engine",
+        "threads",
+        "grid ns",
         "density ns",
         "force ns",
         "step ns",
         "M updates/s",
-        "M pairs/s",
-        "vs scalar d/f/step",
-        "vs 1 thread d/f/step",
+        "vs scalar",
+        "vs 1 thread",
+        "h iter./step",
+        "steps",
+        "wall s",
         "peak B/particle",
-    ] {
-        assert!(header.contains(&name), "no column {name:?} in {header:?}");
-    }
+    ];
+    assert_eq!(header, &columns, "{out}");
     assert!(table[1].iter().all(|c| c.chars().all(|ch| ch == '-')));
     let rows = &table[2..];
-    let problems = ["2D f32 64^2", "2D f32 32^2", "3D f32 12^3"];
+    // Label prefix, N (None: not a lattice count), whole job.
+    let problems = [
+        ("2D Sedov 32^2 f64 t=0-", Some(1024), true),
+        ("2D Sedov 32^2 f32 t=0-", Some(1024), true),
+        ("2D KH 32 f64", None, false),
+        ("2D uniform 64^2 f32", Some(4096), false),
+        ("3D uniform 12^3 f32", Some(1728), false),
+    ];
     let settings = [("scalar", "1"), ("simd", "1"), ("simd", "2")];
     assert_eq!(rows.len(), problems.len() * settings.len(), "{out}");
     let col = |name: &str| header.iter().position(|&h| h == name).unwrap();
     for (i, row) in rows.iter().enumerate() {
         assert_eq!(row.len(), header.len(), "row {i}: {row:?}");
-        let (problem, (engine, threads)) = (problems[i / 3], settings[i % 3]);
+        let ((label, count, whole), (engine, threads)) = (problems[i / 3], settings[i % 3]);
+        assert!(row[0].starts_with(label), "row {i}: {:?}", row[0]);
         assert_eq!(
-            (row[0], row[col("engine")], row[col("threads")]),
-            (problem, engine, threads),
+            (row[col("engine")], row[col("threads")]),
+            (engine, threads),
             "row {i}"
         );
         let n: usize = row[col("N")].parse().unwrap();
-        let side: usize = problem.rsplit(' ').next().unwrap()[..2].parse().unwrap();
-        let dim = if problem.starts_with("3D") { 3 } else { 2 };
-        assert_eq!(n, side.pow(dim), "row {i}");
+        assert!(n > 0, "row {i}");
+        if let Some(count) = count {
+            assert_eq!(n, count, "row {i}");
+        }
+        assert_eq!(row[col("N")], rows[i - i % 3][col("N")], "row {i}");
         for name in [
             "neighbours",
             "pair eff.",
@@ -58,34 +93,106 @@ fn quick_bench_prints_one_table() {
             "force ns",
             "step ns",
             "M updates/s",
-            "M pairs/s",
+            "steps",
+            "wall s",
             "peak B/particle",
-            "live B/particle",
         ] {
-            let v: f64 = row[col(name)]
-                .parse()
-                .unwrap_or_else(|e| panic!("row {i} {name}: {:?}: {e}", row[col(name)]));
+            let v = number(row, i, name, col(name));
             assert!(v.is_finite() && v > 0.0, "row {i} {name} = {v}");
         }
-        assert_eq!(row[col("steps")], "2", "row {i}");
-        let eff: f64 = row[col("pair eff.")].parse().unwrap();
+        let h = number(row, i, "h iter./step", col("h iter./step"));
+        assert!(h.is_finite() && h >= 0.0, "row {i} h iterations {h}");
+        let eff = number(row, i, "pair eff.", col("pair eff."));
         assert!(eff < 1.0, "row {i}: efficiency {eff}");
-        // Speed-ups: three ratios where they apply, "-" elsewhere.
-        for (name, applies) in [
-            ("vs scalar d/f/step", engine == "simd"),
-            ("vs 1 thread d/f/step", threads == "2"),
-        ] {
-            let cell = row[col(name)];
-            if applies {
-                let r: Vec<f64> = cell.split('/').map(|x| x.parse().unwrap()).collect();
-                assert!(
-                    r.len() == 3 && r.iter().all(|&x| x > 0.0),
-                    "row {i} {name}: {cell}"
-                );
+        check_ratio(row, i, "vs scalar", col("vs scalar"), engine == "simd");
+        check_ratio(row, i, "vs 1 thread", col("vs 1 thread"), threads == "2");
+        let steps: usize = row[col("steps")].parse().unwrap();
+        if whole {
+            // The throughput of the run summary: N * steps / wall.
+            let rate = number(row, i, "M updates/s", col("M updates/s"));
+            let wall = number(row, i, "wall s", col("wall s"));
+            let expect = n as f64 * steps as f64 / wall / 1e6;
+            assert!(
+                (rate / expect - 1.0).abs() < 0.02,
+                "row {i}: {rate} M updates/s, N * steps / wall = {expect}"
+            );
+            // SIMD rows: the whole job to t = 0.1; scalar: its first quarter.
+            let whole_job: usize = rows[i - i % 3 + 1][col("steps")].parse().unwrap();
+            let t: f64 = row[0][label.len()..].parse().unwrap();
+            if engine == "simd" {
+                assert_eq!((steps, t), (whole_job, 0.1), "row {i}");
             } else {
-                assert_eq!(cell, "-", "row {i} {name}");
+                assert_eq!(steps, whole_job.div_ceil(4), "row {i}");
+                assert!(t > 0.0 && t < 0.1, "row {i}: t = {t}");
             }
+        } else {
+            assert_eq!(steps, 2, "row {i}");
         }
+    }
+    // The Sedov rows run `simd-sph run sedov --n 32`: the same steps.
+    let d = dir("bench-sedov");
+    let run = ok(&["run", "sedov", "--n", "32", "--quiet", "--out", s(&d)]);
+    let steps = run
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("steps"))
+        .and_then(|l| l.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no steps in {run}"));
+    assert_eq!(rows[1][col("steps")], steps, "{out}\n{run}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn quick_overhead_prints_one_table() {
+    let out = ok(&["bench", "--overhead", "--quick", "--steps", "3"]);
+    let table = table(&out);
+    let header = &table[0];
+    let columns = [
+        "problem",
+        "N",
+        "threads",
+        "h iter./step",
+        "steps",
+        "grid us",
+        "density us",
+        "force us",
+        "step us",
+        "ns/particle-step",
+        "vs 1 thread",
+    ];
+    assert_eq!(header, &columns, "{out}");
+    assert!(table[1].iter().all(|c| c.chars().all(|ch| ch == '-')));
+    let rows = &table[2..];
+    // Sod tubes: n_left + n_left / 8 particles, close to 256 and 4096.
+    let problems = [
+        ("1D Sod n=228 f64", 257),
+        ("1D Sod n=3641 f64", 4096),
+        ("2D uniform 64^2 f64", 4096),
+    ];
+    assert_eq!(rows.len(), problems.len() * 2, "{out}");
+    let col = |name: &str| header.iter().position(|&h| h == name).unwrap();
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(row.len(), header.len(), "row {i}: {row:?}");
+        let (label, n) = problems[i / 2];
+        let threads = if i % 2 == 0 { "1" } else { "2" };
+        assert_eq!(
+            (row[0], row[col("N")], row[col("threads")]),
+            (label, n.to_string().as_str(), threads),
+            "row {i}"
+        );
+        assert_eq!(row[col("steps")], "3", "row {i}");
+        for name in [
+            "grid us",
+            "density us",
+            "force us",
+            "step us",
+            "ns/particle-step",
+        ] {
+            let v = number(row, i, name, col(name));
+            assert!(v.is_finite() && v > 0.0, "row {i} {name} = {v}");
+        }
+        let h = number(row, i, "h iter./step", col("h iter./step"));
+        assert!(h.is_finite() && h >= 0.0, "row {i} h iterations {h}");
+        check_ratio(row, i, "vs 1 thread", col("vs 1 thread"), threads == "2");
     }
 }
 
