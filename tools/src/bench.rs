@@ -6,8 +6,8 @@
 //! printed above the table plus `--simd on|off --threads 1|2`.
 //!
 //! Problems: the README's job, the 2D Sedov blast 128^2 (`run sedov`) from
-//! t = 0 to its end time 0.1, in the command line's default precision (f64)
-//! and in f32; the 2D Kelvin-Helmholtz instability (`run kh`), 100 steps
+//! t = 0 to its end time 0.1, in the command line's default precision (f32)
+//! and in f64; the 2D Kelvin-Helmholtz instability (`run kh`), 100 steps
 //! from t = 0; the 2D f32 uniform box 1024^2 with 15 neighbours and the 3D
 //! f32 box 64^3 (`run uniform`: jittered lattice, so the particles move and
 //! h is solved for). `--quick`: the same at 32^2, 32, 64^2 and 12^3 and 3
@@ -384,11 +384,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         )
     };
     // The README's job (the command line's defaults) in its default
-    // precision and in f32, then KH and the boxes.
+    // precision (f32) and in f64, then KH and the boxes.
     let problems = if args.quick {
         vec![
             Problem::new("Sedov 32^2", "sedov --n 32", Job::Whole),
-            Problem::new("Sedov 32^2", "sedov --n 32 --precision f32", Job::Whole),
+            Problem::new("Sedov 32^2", "sedov --n 32 --precision f64", Job::Whole),
             Problem::new("KH 32", "kh --n 32", Job::Steps(None)),
             uniform2(64),
             uniform3(12),
@@ -398,7 +398,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     } else {
         vec![
             Problem::new("Sedov 128^2", "sedov", Job::Whole),
-            Problem::new("Sedov 128^2", "sedov --precision f32", Job::Whole),
+            Problem::new("Sedov 128^2", "sedov --precision f64", Job::Whole),
             Problem::new("KH 128", "kh", Job::Steps(Some(100))),
             uniform2(1024),
             uniform3(64),

@@ -61,9 +61,9 @@ fn quick_bench_prints_one_table() {
     let rows = &table[2..];
     // Label prefix, N (None: not a lattice count), whole job.
     let problems = [
-        ("2D Sedov 32^2 f64 t=0-", Some(1024), true),
         ("2D Sedov 32^2 f32 t=0-", Some(1024), true),
-        ("2D KH 32 f64", None, false),
+        ("2D Sedov 32^2 f64 t=0-", Some(1024), true),
+        ("2D KH 32 f32", None, false),
         ("2D uniform 64^2 f32", Some(4096), false),
         ("3D uniform 12^3 f32", Some(1728), false),
     ];
@@ -164,9 +164,9 @@ fn quick_overhead_prints_one_table() {
     let rows = &table[2..];
     // Sod tubes: n_left + n_left / 8 particles, close to 256 and 4096.
     let problems = [
-        ("1D Sod n=228 f64", 257),
-        ("1D Sod n=3641 f64", 4096),
-        ("2D uniform 64^2 f64", 4096),
+        ("1D Sod n=228 f32", 257),
+        ("1D Sod n=3641 f32", 4096),
+        ("2D uniform 64^2 f32", 4096),
     ];
     assert_eq!(rows.len(), problems.len() * 2, "{out}");
     let col = |name: &str| header.iter().position(|&h| h == name).unwrap();
