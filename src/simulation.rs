@@ -26,6 +26,12 @@ use rayon::prelude::*;
 /// result is the same for any split; large enough to pay for the task.
 const MIN_LEN: usize = 4096;
 
+/// Below this many particles a step runs on the caller's thread whatever
+/// the thread count: the hand-offs cost more than a second thread saves
+/// (`simd-sph bench --overhead`: a 257-particle step 47 us on 1 thread,
+/// 64 us on 2).
+const SMALL_SYSTEM: usize = 2048;
+
 /// Cells are `CELL_MARGIN` times this quantile of h wide: the typical
 /// particle's support fits one cell, whatever the spread of h (the few
 /// larger h reach further through their own cells' links).
@@ -232,8 +238,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let start = Instant::now();
         // One entry into the pool per step: the passes inside run there
         // without a hand-off each.
+        // A system too small to split runs on the caller's thread (the
+        // result is the same for any thread count).
         let pool = std::mem::replace(&mut self.pool, Pool::Global);
-        let result = in_pool(&pool, || self.advance(dt));
+        let small = self.particles.len() < SMALL_SYSTEM;
+        let here = if small { &Pool::Caller } else { &pool };
+        let result = in_pool(here, || self.advance(dt));
         self.pool = pool;
         result?;
         let mut d = self.diagnostics();
@@ -898,7 +908,9 @@ thread_local! {
 /// Runs `f` in `pool` (nested calls inside it run inline).
 fn in_pool<R: Send>(pool: &Pool, f: impl FnOnce() -> R + Send) -> R {
     match pool {
-        Pool::Global => f(),
+        // On one of the global pool's workers (scope moves `f` there when
+        // called from outside; inside, it runs `f` where it is).
+        Pool::Global => rayon::scope(|_| f()),
         Pool::Own(p) => p.install(f),
         Pool::Caller => CALLER_POOL.with(|p| p.install(f)),
     }

@@ -154,3 +154,45 @@ fn f32_lanes_match_reference() {
 fn f64_lanes_match_reference() {
     all_inputs::<f64>();
 }
+
+/// A developed Sedov blast (2D 64^2 to t = 0.02): h spreads over several
+/// times (hot bubble, compressed shell), the cells carry very different
+/// reaches, and the lane engine still matches the reference to 1e-10 (f64)
+/// and 1e-4 (f32) on every density, gather and force sum.
+fn sedov_state_matches<T: Real>() {
+    let setup = simd_sph::ic::sedov::<T, 2>(64, 1.0, 1.0, 5.0 / 3.0).unwrap();
+    let mut cfg = Config::new(2, setup.gamma);
+    cfg.threads = 2;
+    let mut sim = Simulation::new(setup.particles, setup.domain, cfg).unwrap();
+    sim.run_until(0.02, |_, _| true).unwrap();
+    let h = &sim.particles.h;
+    let (lo, hi) = h.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+        (lo.min(x.to_f64()), hi.max(x.to_f64()))
+    });
+    assert!(
+        hi / lo > 4.0,
+        "h spread only {:.2}x: not the test intended",
+        hi / lo
+    );
+    let grid = sim.grid();
+    let reaches: Vec<f64> = grid
+        .occupied
+        .iter()
+        .map(|&c| grid.cell_reach[c as usize].to_f64())
+        .collect();
+    let (rlo, rhi) = reaches
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
+    assert!(
+        rhi > 2.0 * grid.cell_size[0].to_f64() && rhi / rlo > 3.0,
+        "cell reaches {rlo}..{rhi} with cells {:?}: wide stencils not exercised",
+        grid.cell_size
+    );
+    passes_match::<T, T::Lanes, 2>(&sim, &format!("Sedov {} h spread {:.1}x", T::NAME, hi / lo));
+}
+
+#[test]
+fn sedov_with_wide_h_spread_matches_reference() {
+    sedov_state_matches::<f64>();
+    sedov_state_matches::<f32>();
+}
