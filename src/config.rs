@@ -44,8 +44,10 @@ pub struct Config {
     /// reference path (`engine::symmetric_scalar` / `gather_scalar`, one
     /// thread), to compare against.
     pub simd: bool,
-    /// Worker threads; 0 uses rayon's global pool (default 0). Results are
-    /// bitwise the same for any number.
+    /// Worker threads; 0 uses rayon's global pool (default 0), 1 the
+    /// caller's own thread (no hand-off to a worker), more a pool of their
+    /// own; systems below 2048 particles always step on the caller's
+    /// thread. Results are bitwise the same for any number.
     pub threads: usize,
 }
 

@@ -177,19 +177,25 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         // Cells no smaller than support / k; grow them while there are far
         // more cells than particles (a sparse open box), so memory stays O(N).
         let mut size = s / k;
+        // Also no more cells per axis than the Morton key has bits for
+        // (cell coordinates beyond them would alias and split cells).
         let max_cells = 2 * n + 64;
+        let max_per_axis = 1usize << morton::BITS_PER_AXIS[D - 1].min(usize::BITS - 1);
         let dims = loop {
             let mut dims = [1usize; D];
             let mut total = 1usize;
+            let mut fits = true;
             for a in 0..D {
+                // `as usize` saturates, so a far outlier cannot wrap the count.
                 dims[a] = if domain.periodic[a] {
                     ((ext[a] / size).floor() as usize).max(1)
                 } else {
-                    (ext[a] / size).floor() as usize + 1
+                    ((ext[a] / size).floor() as usize).saturating_add(1)
                 };
                 total = total.saturating_mul(dims[a]);
+                fits &= dims[a] <= max_per_axis;
             }
-            if total <= max_cells {
+            if total <= max_cells && fits {
                 break dims;
             }
             size *= 1.25;

@@ -4,6 +4,10 @@
 //! contiguous index range and keeps cells that are close in space close in
 //! memory, so a neighbouring cell pair touches a few contiguous blocks.
 
+/// Bits of a cell coordinate the key holds per axis, in 1, 2 and 3
+/// dimensions (the grid never makes more cells per axis than that).
+pub const BITS_PER_AXIS: [u32; 3] = [32, 32, 21];
+
 /// Spreads the low 32 bits of `x` so that bit i lands at bit 2i.
 #[inline]
 fn spread2(x: u64) -> u64 {

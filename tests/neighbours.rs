@@ -398,3 +398,38 @@ fn wide_spread_of_h() {
     let (d, m) = check_spread::<3>(106, 2500, [0.0; 3], [1.0; 3], [false; 3], 0.3, 10.0, 1);
     report("3D open, h spread 10x", d, m);
 }
+
+/// One particle far from the others in an open box (1e25 away: the cell
+/// count along that axis would overflow at the typical cell size): the
+/// grid grows its cells instead of wrapping the count, nothing panics, and
+/// every pair is still found exactly once.
+#[test]
+fn far_outlier_in_open_box() {
+    let mut rng = SplitMix64(123);
+    let n = 400;
+    let domain = Domain::<f64, 2>::open();
+    let mut p = Particles::<f64, 2>::zeros(n);
+    p.pos = common::random_points(&mut rng, n, [0.0; 2], [1.0; 2]);
+    p.pos[0][n - 1] = 1e25;
+    p.h = common::random_values(&mut rng, n, 0.05, 0.1);
+    let mut grid = CellGrid::<f64, 2>::new(1);
+    grid.plan(&domain, &p.pos, 0.1).unwrap();
+    assert!(grid.dims.iter().all(|&d| d >= 1), "{:?}", grid.dims);
+    grid.sort_and_fill(&mut p, &mut Vec::new());
+    grid.link(&p.h, 1.0);
+    grid.build_full_links();
+    let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
+    let inter = CountIds { id: &id };
+    let geo = Geometry::of(&p);
+    let (expected, _) = brute_force(&p.pos, &p.h, &id, &domain);
+    let mut sym = vec![Vec::new(); 3];
+    engine::symmetric_scalar(&grid, geo, &inter, &mut sym);
+    let mut lanes = vec![Vec::new(); 3];
+    Engine::<f64>::new().symmetric::<<f64 as Real>::Lanes, 2, _>(&grid, geo, &inter, &mut lanes);
+    for i in 0..n {
+        for k in 0..3 {
+            assert_eq!(sym[k][i], expected[i][k], "symmetric, index {i}, slot {k}");
+            assert_eq!(lanes[k][i], expected[i][k], "lanes, index {i}, slot {k}");
+        }
+    }
+}
