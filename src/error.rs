@@ -67,6 +67,23 @@ pub enum Error {
         /// The largest allowed h (half the shortest periodic box length).
         limit: f64,
     },
+    /// A position, velocity, h, rho or u is NaN or infinite: found at the
+    /// end of the step that produced it, or at the start of a step when
+    /// it was put in between steps.
+    NonFinite {
+        /// That step (1 = the first step).
+        step: u64,
+        /// The simulation time when it was found.
+        time: f64,
+        /// Stable particle id.
+        id: u64,
+        /// Index in the current order.
+        index: usize,
+        /// Field name, e.g. "x", "vy", "h", "rho", "u".
+        field: &'static str,
+        /// The value (NaN or infinite).
+        value: f64,
+    },
     /// The smoothing-length iteration did not converge.
     NotConverged {
         /// Stable particle id.
@@ -103,6 +120,10 @@ impl fmt::Display for Error {
             Error::SupportTooLarge { id, index, h, limit } => write!(
                 f,
                 "particle id {id} (index {index}): support radius h = {h} exceeds half the periodic box ({limit}); use more particles or a larger box"
+            ),
+            Error::NonFinite { step, time, id, index, field, value } => write!(
+                f,
+                "step {step} (t = {time}): particle id {id} (index {index}): field `{field}` became {value}"
             ),
             Error::NotConverged { id, index, h, iterations } => write!(
                 f,

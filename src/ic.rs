@@ -99,6 +99,22 @@ pub fn lattice_points<const D: usize>(
     }
     let len: [f64; D] = std::array::from_fn(|a| hi[a] - lo[a]);
     let dx = len[0] / n as f64;
+    // The count before anything is allocated (a stretched box asks for
+    // absurdly many points): at most what particle indices (u32) hold.
+    let estimate: f64 = (1..D)
+        .map(|a| (len[a] / dx).round().max(1.0) + 1.0)
+        .product::<f64>()
+        * n as f64;
+    if !(estimate <= crate::particles::MAX_PARTICLES as f64) {
+        return Err(config_err(
+            "box",
+            format!("{lo:?}..{hi:?} with {n} points along x"),
+            &format!(
+                "needs about {estimate:.3e} lattice points, more than the {} particles a simulation can index",
+                crate::particles::MAX_PARTICLES
+            ),
+        ));
+    }
     let mut pts: [Vec<f64>; D] = std::array::from_fn(|_| Vec::new());
     let mut push = |p: [f64; D]| {
         for a in 0..D {

@@ -48,6 +48,22 @@ pub struct Particles<T: Real, const D: usize> {
     pub rho_state: Vec<T>,
 }
 
+/// The most particles a simulation holds: the engine, the cells and the
+/// sort index particles with u32.
+pub const MAX_PARTICLES: usize = u32::MAX as usize;
+
+/// Refuses more particles than [`MAX_PARTICLES`].
+pub fn check_count(n: usize) -> Result<()> {
+    if n > MAX_PARTICLES {
+        return Err(Error::InvalidConfig {
+            name: "particles",
+            value: n.to_string(),
+            reason: format!("at most {MAX_PARTICLES} (particle indices are 32-bit)"),
+        });
+    }
+    Ok(())
+}
+
 impl<T: Real, const D: usize> Particles<T, D> {
     /// `n` particles with every field zero and ids 0..n.
     pub fn zeros(n: usize) -> Self {
@@ -173,6 +189,7 @@ impl<T: Real, const D: usize> Particles<T, D> {
         if self.is_empty() {
             return Err(Error::Empty);
         }
+        check_count(self.len())?;
         // The fields are public: check that they agree before indexing them.
         let n = self.len();
         let mut lengths = vec![

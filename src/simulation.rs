@@ -188,6 +188,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
 
     /// Conserved quantities now.
     pub fn diagnostics(&self) -> Diagnostics<D> {
+        self.diagnostics_and_canary().0
+    }
+
+    /// The diagnostics, and the sum of every position, h and rho: with the
+    /// velocity and energy sums it is finite unless some value is not, so
+    /// one pass that reads the particles anyway watches for NaN and
+    /// infinity every step.
+    fn diagnostics_and_canary(&self) -> (Diagnostics<D>, f64) {
         let p = &self.particles;
         let mut d = Diagnostics {
             time: self.time,
@@ -199,9 +207,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             thermal: 0.0,
             total: 0.0,
         };
+        let mut canary = 0.0;
         for i in 0..p.len() {
             let m = p.mass[i].to_f64();
             d.mass += m;
+            canary += p.h[i].to_f64() + p.rho[i].to_f64();
+            for k in 0..D {
+                canary += p.pos[k][i].to_f64();
+            }
             let mut v2 = 0.0;
             for k in 0..D {
                 let v = p.vel[k][i].to_f64();
@@ -213,7 +226,54 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             d.thermal += m * p.u[i].to_f64();
         }
         d.total = d.kinetic + d.thermal;
-        d
+        (d, canary)
+    }
+
+    /// The sum of every position, velocity, h, rho and u (in parallel):
+    /// finite unless one of them is not (or the sum overflows, which
+    /// `check_finite` then clears).
+    fn canary(&self) -> f64 {
+        let p = &self.particles;
+        in_pool(&self.pool, || {
+            (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|i| {
+                    let mut s = p.h[i].to_f64() + p.rho[i].to_f64() + p.u[i].to_f64();
+                    for k in 0..D {
+                        s += p.pos[k][i].to_f64() + p.vel[k][i].to_f64();
+                    }
+                    s
+                })
+                .sum()
+        })
+    }
+
+    /// The first position, velocity, h, rho or u that is NaN or infinite,
+    /// as an error naming `step`, the time, the particle and the field.
+    fn check_finite(&self, step: u64) -> Result<()> {
+        const POS: [&str; 3] = ["x", "y", "z"];
+        const VEL: [&str; 3] = ["vx", "vy", "vz"];
+        let p = &self.particles;
+        for i in 0..p.len() {
+            let mut fields: Vec<(&'static str, T)> = Vec::with_capacity(2 * D + 3);
+            for k in 0..D {
+                fields.push((POS[k], p.pos[k][i]));
+                fields.push((VEL[k], p.vel[k][i]));
+            }
+            fields.extend([("h", p.h[i]), ("rho", p.rho[i]), ("u", p.u[i])]);
+            if let Some(&(field, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
+                return Err(Error::NonFinite {
+                    step,
+                    time: self.time,
+                    id: p.id[i],
+                    index: i,
+                    field,
+                    value: v.to_f64(),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// One leapfrog step of `next_dt` (or less, to land on `t_max`).
@@ -236,6 +296,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             });
         }
         let start = Instant::now();
+        // A value made non-finite between steps (the fields are public) is
+        // named before it can mislead the grid or the h iteration.
+        if !self.canary().is_finite() {
+            self.check_finite(self.steps + 1)?;
+        }
         // One entry into the pool per step: the passes inside run there
         // without a hand-off each.
         // A system too small to split runs on the caller's thread (the
@@ -246,7 +311,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let result = in_pool(here, || self.advance(dt));
         self.pool = pool;
         result?;
-        let mut d = self.diagnostics();
+        let (mut d, canary) = self.diagnostics_and_canary();
+        if !(canary.is_finite() && d.total.is_finite()) {
+            self.check_finite(self.steps)?;
+        }
         d.dt = dt;
         let st = &mut self.stats;
         st.time_other =
@@ -620,6 +688,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if self.particles.rho.is_empty() {
             std::mem::swap(&mut self.particles.rho, &mut self.density_out[0]);
         }
+        if result.is_err() {
+            // What is kept is one state: P and c from this rho and u.
+            let p = &mut self.particles;
+            self.config
+                .eos
+                .apply(&p.rho, &p.u, &mut p.pressure, &mut p.sound_speed);
+        }
         result
     }
 
@@ -698,6 +773,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     outgrown |= !within;
                     self.active[keep] = i as u32;
                     self.bracket[keep] = self.bracket[j];
+                    // The h that rho belongs to, to go back to on a failure
+                    // (keep <= j: entry j was read above).
+                    self.newton[keep] = h;
                     keep += 1;
                 }
             }
@@ -708,6 +786,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
             iterations += 1;
             if iterations > self.config.max_h_iterations || regrids > 50 {
+                self.restore_evaluated_h();
                 let i = self.active[0] as usize;
                 let p = &self.particles;
                 return Err(Error::NotConverged {
@@ -721,7 +800,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 // New links for the grown h; everybody else's rho was
                 // summed over links that covered their (unchanged) h.
                 regrids += 1;
-                self.relink()?;
+                if let Err(e) = self.relink() {
+                    self.restore_evaluated_h();
+                    return Err(e);
+                }
             }
             // A symmetric pass visits each pair once, a gather twice: when
             // most particles are still iterating, redo everybody.
@@ -736,6 +818,15 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.stats.mean_neighbours = count / n as f64;
         debug_assert_eq!(<DensitySums<T> as Accum<T>>::LEN, 3);
         Ok(())
+    }
+
+    /// After a failed iteration: every still-iterating particle goes back to
+    /// the h its rho was summed with (kept in `newton`), so h and rho are one
+    /// consistent state (the converged ones are within the tolerance).
+    fn restore_evaluated_h(&mut self) {
+        for (j, &i) in self.active.iter().enumerate() {
+            self.particles.h[i as usize] = self.newton[j];
+        }
     }
 
     /// Continuity option: rho is integrated (already predicted by DRIFT1);

@@ -856,3 +856,29 @@ fn unsupported_dimension() {
         "{e:?}"
     );
 }
+
+/// A lattice in an absurdly stretched box is refused before anything is
+/// allocated, naming the box and the count; so is a particle count beyond
+/// what the 32-bit particle indices hold.
+#[test]
+fn limits_are_errors_not_allocations() {
+    let t = std::time::Instant::now();
+    let e = simd_sph::ic::lattice_points::<3>(
+        simd_sph::ic::Lattice::Square,
+        1000,
+        [0.0; 3],
+        [1.0, 1e6, 1e6],
+        0.0,
+        1,
+    )
+    .unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("lattice points") && msg.contains("box"),
+        "{msg}"
+    );
+    assert!(t.elapsed().as_secs_f64() < 1.0, "took {:?}", t.elapsed());
+    let e = simd_sph::particles::check_count(u32::MAX as usize + 1).unwrap_err();
+    assert!(e.to_string().contains("32-bit"), "{e}");
+    simd_sph::particles::check_count(u32::MAX as usize).unwrap();
+}

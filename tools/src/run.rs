@@ -727,8 +727,24 @@ fn drive<T: Real, const D: usize>(
     final_formats.extend(plan.formats.iter().filter(|&&f| f != SnapFormat::Csv));
     write_snapshots(&sim, plan, "final", &final_formats)?;
     if let Err(e) = result {
+        // What the failed step left (README: "When a step fails").
+        let held = match &e {
+            simd_sph::Error::NonFinite { .. } => {
+                "the state in which the value was found".to_string()
+            }
+            simd_sph::Error::NotConverged { .. } | simd_sph::Error::SupportTooLarge { .. } => {
+                format!(
+                    "the failing step's state: positions drifted by half a step (dt/2 = {:e}) \
+                     past t = {}, velocities and u at t, h and rho consistent from the last \
+                     density pass, P from them",
+                    0.5 * sim.next_dt.min(t_end - sim.time),
+                    sim.time
+                )
+            }
+            _ => "the state as the failing step left it".to_string(),
+        };
         bail!(
-            "step {} at t = {} failed: {e} (the state before the failing step is in {})",
+            "step {} at t = {} failed: {e} ({} holds {held})",
             sim.steps + 1,
             sim.time,
             final_path.display()
