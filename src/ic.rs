@@ -105,7 +105,7 @@ pub fn lattice_points<const D: usize>(
         .map(|a| (len[a] / dx).round().max(1.0) + 1.0)
         .product::<f64>()
         * n as f64;
-    if !(estimate <= crate::particles::MAX_PARTICLES as f64) {
+    if estimate.is_nan() || estimate > crate::particles::MAX_PARTICLES as f64 {
         return Err(config_err(
             "box",
             format!("{lo:?}..{hi:?} with {n} points along x"),
