@@ -17,6 +17,10 @@ pub enum DensityMethod {
 /// the particles; they are converted where they are used.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
+    /// The dimension the defaults were made for (`Config::new`); a
+    /// simulation of another dimension refuses the config, since the
+    /// neighbour target depends on it.
+    pub dim: usize,
     /// Equation of state.
     pub eos: Eos,
     /// Viscosity alpha (Monaghan 1992; default 1).
@@ -55,6 +59,7 @@ impl Config {
     /// Defaults for dimension `dim` and precision with epsilon `eps`.
     pub fn new(dim: usize, gamma: f64) -> Self {
         Config {
+            dim,
             eos: Eos::IdealGas { gamma },
             alpha: 1.0,
             beta: 2.0,

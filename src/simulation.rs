@@ -126,6 +126,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             });
         }
         config.validate()?;
+        check_config_dim::<D>(&config)?;
         let pool = thread_pool(&config)?;
         let zero = T::splat(Default::default());
         let estimate_h = particles.h.iter().all(|&h| h == zero);
@@ -876,6 +877,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         next_dt: f64,
     ) -> Result<Self> {
         config.validate()?;
+        check_config_dim::<D>(&config)?;
         particles.validate(&domain, true)?;
         if !(time.is_finite() && next_dt.is_finite() && next_dt > 0.0) {
             return Err(Error::InvalidConfig {
@@ -969,6 +971,23 @@ impl<T: Real, const D: usize> Passes<'_, T, D> {
             engine::gather_scalar(self.grid, geo, inter, list, out);
         }
     }
+}
+
+/// A config made for another dimension (`Config::new(dim, ..)`) would
+/// silently give that dimension's neighbour target.
+fn check_config_dim<const D: usize>(config: &Config) -> Result<()> {
+    if config.dim != D {
+        return Err(Error::InvalidConfig {
+            name: "Config::dim",
+            value: config.dim.to_string(),
+            reason: format!(
+                "the config was made for {} dimensions but the simulation is {D}-dimensional \
+                 (use Config::new({D}, gamma))",
+                config.dim
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// Where the parallel loops of a simulation run.

@@ -882,3 +882,19 @@ fn limits_are_errors_not_allocations() {
     assert!(e.to_string().contains("32-bit"), "{e}");
     simd_sph::particles::check_count(u32::MAX as usize).unwrap();
 }
+
+/// A config made for another dimension is refused (it would silently give
+/// that dimension's neighbour target: 58 instead of 18 in 2D).
+#[test]
+fn config_of_another_dimension() {
+    let (p, d) = good();
+    let cfg = Config::new(3, 5.0 / 3.0);
+    let e = Simulation::new(p, d, cfg)
+        .err()
+        .expect("a 3D config for a 2D run was accepted");
+    mentions(
+        "3D config for a 2D run",
+        &e,
+        &["Config::dim", "3", "2-dimensional"],
+    );
+}
