@@ -119,3 +119,26 @@ fn nan_mid_run_is_named_in_the_step_it_appears() {
         Ok(_) => panic!("an infinite u went unnoticed"),
     }
 }
+
+/// Every h stays inside the reach its cell's links were built for, also
+/// after the h iteration's last (first-order) step, through the growth of
+/// a blast bubble: otherwise pairs between the reach and h would be missed.
+#[test]
+fn every_h_within_its_cells_reach() {
+    let mut sim = sedov(48);
+    for _ in 0..150 {
+        sim.step().unwrap();
+        let g = sim.grid();
+        let p = &sim.particles;
+        for i in 0..p.len() {
+            let reach = g.cell_reach[g.cell_of[i] as usize];
+            assert!(
+                p.h[i] < reach,
+                "step {}: particle id {} h = {} not below its cell's reach {reach}",
+                sim.steps,
+                p.id[i],
+                p.h[i]
+            );
+        }
+    }
+}
