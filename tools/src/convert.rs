@@ -65,3 +65,38 @@ pub fn from_snapshot<T: Real, const D: usize>(s: &Snapshot) -> anyhow::Result<Pa
     p.id.clone_from(&s.id);
     Ok(p)
 }
+
+/// Wraps every position on a periodic axis into [lo, hi), as SWIFT does
+/// with its initial conditions (its makeIC scripts put lattice rows on the
+/// upper edge, other tools leave particles boxes away), so that the
+/// library, which refuses positions outside the box, gets them in it.
+/// Returns how many particles moved. Positions must be finite (the
+/// snapshot readers refuse others, naming the particle).
+pub fn wrap_positions<T: Real, const D: usize>(
+    p: &mut Particles<T, D>,
+    domain: &Domain<T, D>,
+) -> usize {
+    let mut moved = vec![false; p.len()];
+    for k in 0..D {
+        if !domain.periodic[k] {
+            continue;
+        }
+        let (lo, hi) = (domain.lo[k].to_f64(), domain.hi[k].to_f64());
+        let l = hi - lo;
+        for (x, m) in p.pos[k].iter_mut().zip(moved.iter_mut()) {
+            let v = x.to_f64();
+            if (lo..hi).contains(&v) || !v.is_finite() {
+                continue;
+            }
+            let mut w = T::from_f64(lo + (v - lo).rem_euclid(l));
+            // Rounding (to f32, or rem_euclid's own) may land on hi: that
+            // is lo in a periodic box.
+            if !(lo..hi).contains(&w.to_f64()) {
+                w = domain.lo[k];
+            }
+            *x = w;
+            *m = true;
+        }
+    }
+    moved.iter().filter(|&&m| m).count()
+}

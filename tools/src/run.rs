@@ -281,9 +281,17 @@ fn setup<T: Real, const D: usize>(
     ic: Option<Snapshot>,
 ) -> anyhow::Result<(Setup<T, D>, String)> {
     if let (Some(path), Some(snap)) = (&args.ic, ic) {
-        let particles = convert::from_snapshot::<T, D>(&snap)
+        let mut particles = convert::from_snapshot::<T, D>(&snap)
             .with_context(|| format!("initial conditions {}", path.display()))?;
         let domain = ic_domain::<T, D>(args, &snap)?;
+        let wrapped = convert::wrap_positions(&mut particles, &domain);
+        if wrapped > 0 {
+            eprintln!(
+                "{}: wrapped {wrapped} particle positions into the periodic box {}",
+                path.display(),
+                describe_box(&domain)
+            );
+        }
         let gamma = args.gamma.unwrap_or(snap.gamma);
         let name = format!("{} (box {})", path.display(), describe_box(&domain));
         return Ok((

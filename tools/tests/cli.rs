@@ -174,7 +174,7 @@ fn bad_input_gives_one_clear_message() {
     assert!(e.contains("gamma"), "{e}");
     let e = fails(&["run", "sedov", "--cfl", "3", "--out", out]);
     assert!(e.contains("cfl"), "{e}");
-    // A particle with negative mass, and one outside the periodic box.
+    // A particle with negative mass, and one at x = NaN.
     let ic = d.join("bad.csv");
     std::fs::write(&ic, "id,x,vx,m,u\n0,0.1,0,1,1\n7,0.5,0,-2,1\n").unwrap();
     let e = fails(&[
@@ -187,7 +187,9 @@ fn bad_input_gives_one_clear_message() {
         out,
     ]);
     assert!(e.contains("bad.csv:3") && e.contains("-2"), "{e}");
-    std::fs::write(&ic, "id,x,vx,m,u\n0,0.1,0,1,1\n3,1.5,0,1,1\n").unwrap();
+    // A position off the periodic box is wrapped into it (as SWIFT
+    // does); a non-finite one is refused.
+    std::fs::write(&ic, "id,x,vx,m,u\n0,0.1,0,1,1\n3,NaN,0,1,1\n").unwrap();
     let e = fails(&[
         "run",
         "--ic",
@@ -199,7 +201,10 @@ fn bad_input_gives_one_clear_message() {
         "--out",
         out,
     ]);
-    assert!(e.contains("id 3") && e.contains("outside"), "{e}");
+    assert!(
+        e.contains("bad.csv:3: column 'x': 'NaN' is not finite"),
+        "{e}"
+    );
     let e = fails(&["run", "--ic", "/nonexistent/ic.csv", "--out", out]);
     assert!(e.contains("/nonexistent/ic.csv"), "{e}");
 }
