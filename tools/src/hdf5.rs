@@ -28,10 +28,7 @@ use hdf5_metno as h5;
 use crate::atomic;
 use crate::snapshot::{Field, Snapshot, SnapshotError, DEFAULT_GAMMA};
 
-/// SWIFT's `kernel_gamma` = H / h for the cubic spline in 1, 2 and 3 D
-/// (SWIFT `src/kernel_hydro.h`, after Dehnen & Aly 2012): SWIFT's
-/// smoothing length is our support radius divided by this.
-pub const SWIFT_CUBIC_GAMMA: [f64; 3] = [1.732051, 1.778002, 1.825742];
+pub use crate::snapshot::SWIFT_CUBIC_GAMMA;
 
 /// Text of the `HydroScheme` attribute "Kernel function", as SWIFT spells
 /// the M4 cubic spline.
@@ -977,6 +974,32 @@ pub fn read_snapshot_with(path: &Path, convention: HConvention) -> Result<Snapsh
         other => cx.err(Hdf5ErrorKind::Invalid(other)),
     })?;
     Ok(snap)
+}
+
+/// What the file itself says its SmoothingLength means: our `Convention`
+/// attribute (support radius) or SWIFT's `HydroScheme` "Kernel function"
+/// (SWIFT's h); None when it says nothing, as SWIFT's makeIC files, so
+/// that the caller can choose (`--h-convention`).
+pub fn stated_h_convention(path: &Path) -> Result<Option<HConvention>, Hdf5Error> {
+    let cx = &Ctx { path };
+    let file = h5::File::open(path).map_err(cx.lib("/"))?;
+    if !file.link_exists(GAS) {
+        return Err(cx.err(Hdf5ErrorKind::MissingGroup(GAS.into())));
+    }
+    let gas = file.group(GAS).map_err(cx.lib(GAS))?;
+    if let Some((name, ds)) = find_dataset(&gas, &["SmoothingLength", "SmoothingLengths"]) {
+        let ds = ds.map_err(cx.lib(&name))?;
+        if read_attr_str(&ds, "Convention", cx)?.as_deref() == Some(SUPPORT_RADIUS) {
+            return Ok(Some(HConvention::SupportRadius));
+        }
+    }
+    if file.link_exists("HydroScheme") {
+        let hydro = file.group("HydroScheme").map_err(cx.lib("HydroScheme"))?;
+        if read_attr_str(&hydro, "Kernel function", cx)?.is_some() {
+            return Ok(Some(HConvention::SwiftCubic));
+        }
+    }
+    Ok(None)
 }
 
 /// Factor from the file's SmoothingLength to the support radius.

@@ -47,6 +47,13 @@ pub struct PlotArgs {
     /// The snapshot: CSV (as `run` writes it) or HDF5 (.hdf5, .h5; cargo
     /// feature hdf5). It needs rho.
     pub snapshot: PathBuf,
+    /// What the file's smoothing length means when the file does not say:
+    /// swift (support radius = kernel_gamma h, SWIFT's makeIC files) or
+    /// support. Default: support for CSV, swift for HDF5; a file's own
+    /// marker (simd-sph's `Convention` attribute or `# simd-sph` line,
+    /// SWIFT's HydroScheme group) wins.
+    #[arg(long, value_enum)]
+    pub h_convention: Option<snapfile::HConv>,
     /// Against x or the radius (default: x for the shock tube and 1D
     /// snapshots, r otherwise).
     #[arg(long, value_enum)]
@@ -168,7 +175,7 @@ const CURVE_POINTS: usize = 1500;
 /// `simd-sph plot`.
 pub fn plot(args: &PlotArgs) -> anyhow::Result<()> {
     let path = &args.snapshot;
-    let snap = snapfile::read(path)?;
+    let snap = snapfile::read(path, args.h_convention)?;
     let n = snap.len();
     if n == 0 {
         bail!("{}: the snapshot has no particles", path.display());

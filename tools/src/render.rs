@@ -473,6 +473,13 @@ pub struct RenderArgs {
     /// The snapshot: CSV (as `run` writes it) or HDF5 (.hdf5, .h5; cargo
     /// feature hdf5). It needs the columns/datasets h and rho.
     pub snapshot: PathBuf,
+    /// What the file's smoothing length means when the file does not say:
+    /// swift (support radius = kernel_gamma h, SWIFT's makeIC files) or
+    /// support. Default: support for CSV, swift for HDF5; a file's own
+    /// marker (simd-sph's `Convention` attribute or `# simd-sph` line,
+    /// SWIFT's HydroScheme group) wins.
+    #[arg(long, value_enum)]
+    pub h_convention: Option<snapfile::HConv>,
     /// The field: rho (the SPH density sum m W), u, p, v (speed |v|).
     #[arg(long, value_enum, default_value_t = MapField::Rho)]
     pub field: MapField,
@@ -551,7 +558,7 @@ pub fn particles_of<const D: usize>(
 /// `simd-sph render`.
 pub fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let path = &args.snapshot;
-    let snap = snapfile::read(path)?;
+    let snap = snapfile::read(path, args.h_convention)?;
     match snap.dim {
         2 => render_typed::<2>(args, &snap),
         3 => render_typed::<3>(args, &snap),

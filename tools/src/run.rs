@@ -65,6 +65,13 @@ pub struct RunArgs {
     /// layout (.hdf5, .h5; cargo feature hdf5); h is estimated when absent.
     #[arg(long, conflicts_with = "problem")]
     pub ic: Option<PathBuf>,
+    /// What the file's smoothing length means when the file does not say:
+    /// swift (support radius = kernel_gamma h, SWIFT's makeIC files) or
+    /// support. Default: support for CSV, swift for HDF5; a file's own
+    /// marker (simd-sph's `Convention` attribute or `# simd-sph` line,
+    /// SWIFT's HydroScheme group) wins.
+    #[arg(long, value_enum, requires = "ic")]
+    pub h_convention: Option<snapfile::HConv>,
     /// Periodic box for --ic: L (the box [0, L) on every axis) or lo,hi per
     /// axis (x0,x1[,y0,y1[,z0,z1]]). Default: the file's box (HDF5
     /// Header/BoxSize L: [0, L), or [-L/2, L/2) if the particles lie there;
@@ -175,7 +182,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let ic = match &args.ic {
         Some(path) => Some(
-            snapfile::read(path)
+            snapfile::read(path, args.h_convention)
                 .with_context(|| format!("reading initial conditions {}", path.display()))?,
         ),
         None => None,

@@ -10,7 +10,7 @@ use anyhow::bail;
 use clap::ValueEnum;
 use simd_sph::{Domain, Real};
 use simd_sph_tools::csv::{self, MetaLine};
-use simd_sph_tools::snapshot::Snapshot;
+use simd_sph_tools::snapshot::{Snapshot, SWIFT_CUBIC_GAMMA};
 use simd_sph_tools::vtk::{self, VtkEncoding};
 
 /// What to say when an HDF5 file is asked of a build without HDF5.
@@ -94,23 +94,103 @@ pub fn is_hdf5(path: &Path) -> bool {
     matches!(ext.as_str(), "hdf5" | "h5" | "hdf")
 }
 
+/// What a file's smoothing length means (`--h-convention`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum HConv {
+    /// SWIFT's h: support radius = kernel_gamma h (cubic spline: 1.732051,
+    /// 1.778002, 1.825742 in 1D, 2D, 3D).
+    Swift,
+    /// The kernel support radius (simd-sph, GADGET).
+    Support,
+}
+
 /// Reads a snapshot: HDF5 by extension (`.hdf5`, `.h5`, `.hdf`), CSV
 /// otherwise (`.csv` or any other name, as `run --ic` always did).
-pub fn read(path: &Path) -> anyhow::Result<Snapshot> {
+/// `h` is what the file's smoothing length means when the file does not
+/// say (None: the default, see [`HConv`]).
+pub fn read(path: &Path, h: Option<HConv>) -> anyhow::Result<Snapshot> {
     if is_hdf5(path) {
-        read_hdf5(path)
-    } else {
-        Ok(csv::read_snapshot(path)?)
+        return read_hdf5(path, h);
+    }
+    let mut snap = csv::read_snapshot(path)?;
+    if has_meta_line(path) {
+        warn_ignored(path, h, HConv::Support, "its `# simd-sph` line");
+    } else if h == Some(HConv::Swift) {
+        to_support(path, &mut snap);
+    }
+    Ok(snap)
+}
+
+/// Whether a CSV file starts with simd-sph's `# simd-sph` line (then it
+/// was written by simd-sph, and h is the support radius).
+fn has_meta_line(path: &Path) -> bool {
+    use std::io::BufRead;
+    let Ok(f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut line = String::new();
+    std::io::BufReader::new(f).read_line(&mut line).is_ok() && line.starts_with("# simd-sph")
+}
+
+/// Says on stderr that `--h-convention` was overruled by the file.
+fn warn_ignored(path: &Path, h: Option<HConv>, file: HConv, marker: &str) {
+    if let Some(h) = h.filter(|&h| h != file) {
+        eprintln!(
+            "warning: {}: {marker} says its smoothing length is {}; --h-convention {} ignored",
+            path.display(),
+            match file {
+                HConv::Swift => "SWIFT's h",
+                HConv::Support => "the support radius",
+            },
+            h.to_possible_value()
+                .expect("no skipped variants")
+                .get_name()
+        );
     }
 }
 
+/// SWIFT's h to the support radius (cubic spline), and says so.
+fn to_support(path: &Path, snap: &mut Snapshot) {
+    let g = SWIFT_CUBIC_GAMMA[snap.dim - 1];
+    if let Some(h) = &mut snap.h {
+        h.iter_mut().for_each(|x| *x *= g);
+        eprintln!(
+            "{}: smoothing length read as SWIFT's h: support radius = {g} h",
+            path.display()
+        );
+    }
+}
+
+/// HDF5: the file's marker if it has one, else `h`, by default SWIFT's
+/// convention (HDF5 files without our marker come from SWIFT's makeIC
+/// scripts, which write SWIFT's h without a HydroScheme group).
 #[cfg(feature = "hdf5")]
-fn read_hdf5(path: &Path) -> anyhow::Result<Snapshot> {
-    Ok(simd_sph_tools::hdf5::read_snapshot(path)?)
+fn read_hdf5(path: &Path, h: Option<HConv>) -> anyhow::Result<Snapshot> {
+    use simd_sph_tools::hdf5::{self, HConvention};
+    match hdf5::stated_h_convention(path)? {
+        Some(stated) => {
+            let file = match stated {
+                HConvention::SwiftCubic => (HConv::Swift, "its HydroScheme group"),
+                _ => (HConv::Support, "its SmoothingLength Convention attribute"),
+            };
+            let snap = hdf5::read_snapshot(path)?;
+            if snap.h.is_some() {
+                warn_ignored(path, h, file.0, file.1);
+            }
+            Ok(snap)
+        }
+        None => {
+            let mut snap = hdf5::read_snapshot_with(path, HConvention::SupportRadius)?;
+            if h.unwrap_or(HConv::Swift) == HConv::Swift {
+                to_support(path, &mut snap);
+            }
+            Ok(snap)
+        }
+    }
 }
 
 #[cfg(not(feature = "hdf5"))]
-fn read_hdf5(path: &Path) -> anyhow::Result<Snapshot> {
+fn read_hdf5(path: &Path, _h: Option<HConv>) -> anyhow::Result<Snapshot> {
     bail!("{}: reading HDF5 files: {NO_HDF5}", path.display())
 }
 
@@ -182,6 +262,78 @@ mod tests {
         assert_eq!(box_origin(&[-0.5, 0.2, 0.49], 1.0), Some(-0.5));
         assert_eq!(box_origin(&[-0.9, 0.9], 1.0), None);
         assert_eq!(box_origin(&[1.0], 1.0), None);
+    }
+
+    /// A CSV with an h column, with or without the `# simd-sph` line.
+    fn csv_with_h(path: &Path, meta: bool) {
+        let mut text = String::new();
+        if meta {
+            text.push_str("# simd-sph dim=2 box=1,1,0 periodic=1,1,0\n");
+        }
+        text.push_str("id,x,y,vx,vy,m,h,u\n0,0.25,0.5,0,0,1,0.1,1\n1,0.75,0.5,0,0,1,0.1,1\n");
+        std::fs::write(path, text).unwrap();
+    }
+
+    #[test]
+    fn csv_h_convention() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("ic.csv");
+        csv_with_h(&p, false);
+        let h = |c| read(&p, c).unwrap().h.unwrap()[1];
+        // Default and `support`: as written; `swift`: times gamma_K (2D).
+        assert_eq!(h(None), 0.1);
+        assert_eq!(h(Some(HConv::Support)), 0.1);
+        assert!((h(Some(HConv::Swift)) - 0.1 * 1.778002).abs() < 1e-12);
+        // simd-sph's own CSV (its `# simd-sph` line) says support radius.
+        csv_with_h(&p, true);
+        assert_eq!(h(Some(HConv::Swift)), 0.1);
+    }
+
+    #[cfg(feature = "hdf5")]
+    mod hdf5 {
+        use super::super::*;
+        use hdf5_metno as h5;
+        use simd_sph_tools::hdf5::write_snapshot;
+
+        /// SWIFT's makeIC layout: our writer's file without our marker
+        /// and without the HydroScheme group; SmoothingLength = `h`.
+        fn swift_ic(path: &Path, h: f64) {
+            let mut s = Snapshot::zeroed(2, 4);
+            for i in 0..4 {
+                s.pos[0][i] = 0.25 * i as f64;
+            }
+            s.h = Some(vec![h; 4]);
+            write_snapshot(path, &s).unwrap();
+            let f = h5::File::open_rw(path).unwrap();
+            f.dataset("PartType0/SmoothingLength")
+                .unwrap()
+                .delete_attr("Convention")
+                .unwrap();
+            f.unlink("HydroScheme").unwrap();
+            f.close().unwrap();
+        }
+
+        #[test]
+        fn hdf5_h_convention() {
+            let dir = tempfile::tempdir().unwrap();
+            let p = dir.path().join("ic.hdf5");
+            let support = 0.3;
+            let gamma = 1.778002;
+            swift_ic(&p, support / gamma);
+            let h = |p: &Path, c| read(p, c).unwrap().h.unwrap()[0];
+            // A file without a marker is SWIFT's by default.
+            assert!((h(&p, None) - support).abs() < 1e-6);
+            assert!((h(&p, Some(HConv::Swift)) - support).abs() < 1e-6);
+            assert_eq!(h(&p, Some(HConv::Support)), support / gamma);
+            // simd-sph's own file: its marker wins over the flag.
+            let own = dir.path().join("own.hdf5");
+            let mut s = Snapshot::zeroed(2, 4);
+            s.h = Some(vec![support; 4]);
+            write_snapshot(&own, &s).unwrap();
+            for c in [None, Some(HConv::Swift), Some(HConv::Support)] {
+                assert_eq!(h(&own, c), support, "{c:?}");
+            }
+        }
     }
 
     #[test]

@@ -32,6 +32,11 @@ pub struct Snapshot {
     pub p: Option<Vec<f64>>,
 }
 
+/// SWIFT's `kernel_gamma` = H / h for the cubic spline in 1, 2 and 3 D
+/// (SWIFT `src/kernel_hydro.h`, after Dehnen & Aly 2012): SWIFT's
+/// smoothing length is our support radius divided by this.
+pub const SWIFT_CUBIC_GAMMA: [f64; 3] = [1.732051, 1.778002, 1.825742];
+
 /// Default adiabatic index when a file does not say (monatomic gas).
 pub const DEFAULT_GAMMA: f64 = 5.0 / 3.0;
 

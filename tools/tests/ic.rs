@@ -38,7 +38,11 @@ const WRAPPED: usize = 16 + 2;
 fn write_csv(path: &std::path::Path, rows: &[(u64, f64, f64)], x1: &str) {
     let mut text = String::from("# simd-sph dim=2 box=1,1,0 periodic=1,1,0\nid,x,y,vx,vy,m,u\n");
     for &(id, x, y) in rows {
-        let x = if id == 1 { x1.to_string() } else { x.to_string() };
+        let x = if id == 1 {
+            x1.to_string()
+        } else {
+            x.to_string()
+        };
         text.push_str(&format!("{id},{x},{y},0,0,{},1\n", 1.0 / rows.len() as f64));
     }
     std::fs::write(path, text).unwrap();
@@ -99,14 +103,21 @@ fn check_wrapped(out: &std::path::Path, stderr: &str) {
     let pos = final_positions(out);
     assert_eq!(pos.len(), 256);
     for (id, &(x, y)) in &pos {
-        assert!((0.0..1.0).contains(&x) && (0.0..1.0).contains(&y), "{id}: {x}, {y}");
+        assert!(
+            (0.0..1.0).contains(&x) && (0.0..1.0).contains(&y),
+            "{id}: {x}, {y}"
+        );
     }
     // The particles barely move in one step of 1e-7.
     let near = |a: f64, b: f64| (a - b).abs() < 1e-6;
     assert!(near(pos[&1].0, 0.75), "{:?}", pos[&1]);
     assert!(near(pos[&2].0, 0.5), "{:?}", pos[&2]);
     // The row on y = 1 is now on y = 0.
-    assert!(near(pos[&(15 * 16 + 3)].1, 0.0), "{:?}", pos[&(15 * 16 + 3)]);
+    assert!(
+        near(pos[&(15 * 16 + 3)].1, 0.0),
+        "{:?}",
+        pos[&(15 * 16 + 3)]
+    );
 }
 
 #[test]
@@ -207,5 +218,35 @@ mod hdf5_ic {
             e.contains("nan.hdf5") && e.contains("Coordinates[1, 0] (particle 1) = NaN"),
             "{e}"
         );
+    }
+
+    /// `--h-convention` on `run --ic` and `render`: SWIFT's h is taken by
+    /// default for an HDF5 file without a marker, and said so.
+    #[test]
+    fn hdf5_swift_smoothing_length_convention_on_the_command_line() {
+        let _serial = serial();
+        let d = dir("h-conv");
+        std::fs::create_dir_all(&d).unwrap();
+        let ic = d.join("swift.hdf5");
+        let mut rows = edge_lattice();
+        rows.iter_mut().for_each(|r| r.2 = r.2.min(0.99));
+        swift_ic(&ic, &rows, Some(0.1));
+        let note = "smoothing length read as SWIFT's h: support radius = 1.778002 h";
+        let stderr = run_ic(&ic, &d.join("a"), &[]);
+        assert!(stderr.contains(note), "{stderr}");
+        let stderr = run_ic(&ic, &d.join("b"), &["--h-convention", "support"]);
+        assert!(!stderr.contains(note), "{stderr}");
+        let o = simd_sph(&[
+            "render",
+            s(&d.join("a").join("final.csv")),
+            "--h-convention",
+            "swift",
+            "--out",
+            s(&d.join("a.png")),
+        ]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{stderr}");
+        // final.csv has simd-sph's `# simd-sph` line: the flag is overruled.
+        assert!(stderr.contains("--h-convention swift ignored"), "{stderr}");
     }
 }
