@@ -2,7 +2,8 @@
 //! resumed run is bitwise identical to one that was never interrupted.
 //!
 //! Layout (little endian): magic `SIMDSPH-CKPT`, format version, precision
-//! (4 or 8 bytes per value), dimension, particle count, time, steps, next dt,
+//! (4 or 8 bytes per value), dimension, the build record (a text block, see
+//! [`Build`]; format 2 on, format 1 files have none), particle count, time, steps, next dt,
 //! the configuration, the box, a text block of run settings (key=value
 //! lines, for `simd-sph resume`), then every particle field as raw values,
 //! then an FNV-1a 64 checksum of everything before it. A checkpoint is
@@ -17,7 +18,77 @@ use simd_sph::{Config, DensityMethod, Domain, Eos, Particles, Real, Simulation};
 use crate::atomic;
 
 const MAGIC: &[u8; 12] = b"SIMDSPH-CKPT";
-const VERSION: u32 = 1;
+/// Format 2 added the build record; format 1 files still load.
+const VERSION: u32 = 2;
+
+/// What makes a run bitwise reproducible besides its state: the same
+/// precision, lane width and fused multiply-add (lane sums and `mul_add`
+/// round differently otherwise), and the same code (crate version).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Build {
+    /// `f32` or `f64`.
+    pub precision: String,
+    /// Values per SIMD vector.
+    pub lanes: usize,
+    /// Compiled with the `fma` target feature.
+    pub fma: bool,
+    /// Compiled with the `avx512f` target feature.
+    pub avx512f: bool,
+    /// The simd-sph-tools crate version.
+    pub version: String,
+}
+
+impl Build {
+    /// This executable's build for precision T.
+    pub fn current<T: Real>() -> Build {
+        Build {
+            precision: T::NAME.to_string(),
+            lanes: <<T as Real>::Lanes as simd_sph::Num>::LANES,
+            fma: cfg!(target_feature = "fma"),
+            avx512f: cfg!(target_feature = "avx512f"),
+            version: env!("CARGO_PKG_VERSION").to_string(),
+        }
+    }
+
+    /// The record as stored: `precision=f32 lanes=8 fma=1 avx512f=0 version=0.1.0`.
+    fn parse(text: &str) -> Option<Build> {
+        let mut b = Build {
+            precision: String::new(),
+            lanes: 0,
+            fma: false,
+            avx512f: false,
+            version: String::new(),
+        };
+        let flag = |v: &str| match v {
+            "0" => Some(false),
+            "1" => Some(true),
+            _ => None,
+        };
+        for kv in text.split_whitespace() {
+            let (k, v) = kv.split_once('=')?;
+            match k {
+                "precision" => b.precision = v.to_string(),
+                "lanes" => b.lanes = v.parse().ok()?,
+                "fma" => b.fma = flag(v)?,
+                "avx512f" => b.avx512f = flag(v)?,
+                "version" => b.version = v.to_string(),
+                // Newer writers may record more; it does not change these.
+                _ => {}
+            }
+        }
+        Some(b)
+    }
+}
+
+impl fmt::Display for Build {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "precision={} lanes={} fma={} avx512f={} version={}",
+            self.precision, self.lanes, self.fma as u8, self.avx512f as u8, self.version
+        )
+    }
+}
 
 /// What went wrong reading or writing a checkpoint; names the file and the part.
 #[derive(Debug)]
@@ -153,6 +224,7 @@ pub fn save<T: Real, const D: usize>(
     w.u32(VERSION);
     w.u32(std::mem::size_of::<T>() as u32);
     w.u32(D as u32);
+    w.bytes(Build::current::<T>().to_string().as_bytes());
     w.u64(p.len() as u64);
     w.f64(sim.time);
     w.u64(sim.steps);
@@ -221,6 +293,39 @@ pub fn kind(path: &Path) -> Result<Kind, CheckpointError> {
     Ok(Kind { value_bytes, dim })
 }
 
+/// The build that wrote a checkpoint; None for format 1 files, which
+/// predate the record.
+pub fn build(path: &Path) -> Result<Option<Build>, CheckpointError> {
+    let buf = read_checked(path)?;
+    let mut r = Reader {
+        buf: &buf,
+        at: MAGIC.len() + 4,
+        path,
+    };
+    r.u32("precision")?;
+    r.u32("dimension")?;
+    read_build(&mut r, version_of(&buf))
+}
+
+fn version_of(buf: &[u8]) -> u32 {
+    u32::from_le_bytes(
+        buf[MAGIC.len()..MAGIC.len() + 4]
+            .try_into()
+            .expect("4 bytes"),
+    )
+}
+
+fn read_build(r: &mut Reader, version: u32) -> Result<Option<Build>, CheckpointError> {
+    if version < 2 {
+        return Ok(None);
+    }
+    let b = r.bytes("build record")?;
+    let text = std::str::from_utf8(b).map_err(|_| r.err("build record is not UTF-8"))?;
+    Build::parse(text)
+        .map(Some)
+        .ok_or_else(|| r.err(format!("malformed build record {text:?}")))
+}
+
 fn read_checked(path: &Path) -> Result<Vec<u8>, CheckpointError> {
     let buf = std::fs::read(path).map_err(|e| CheckpointError {
         path: path.to_path_buf(),
@@ -235,14 +340,10 @@ fn read_checked(path: &Path) -> Result<Vec<u8>, CheckpointError> {
             "not a simd-sph checkpoint (bad magic or too short)".into()
         ));
     }
-    let version = u32::from_le_bytes(
-        buf[MAGIC.len()..MAGIC.len() + 4]
-            .try_into()
-            .expect("4 bytes"),
-    );
-    if version != VERSION {
+    let version = version_of(&buf);
+    if !(1..=VERSION).contains(&version) {
         return Err(err(format!(
-            "format version {version}, this build reads version {VERSION}"
+            "format version {version}, this build reads versions 1 to {VERSION}"
         )));
     }
     let (body, tail) = buf.split_at(buf.len() - 8);
@@ -276,6 +377,7 @@ pub fn load<T: Real, const D: usize>(
             T::NAME
         )));
     }
+    read_build(&mut r, version_of(&buf))?;
     let n = r.u64("particle count")? as usize;
     let time = r.f64("time")?;
     let steps = r.u64("steps")?;

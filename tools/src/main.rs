@@ -33,6 +33,11 @@ enum Command {
         /// Stop after this many steps in total.
         #[arg(long)]
         max_steps: Option<u64>,
+        /// Resume a checkpoint written by another build (precision, lane
+        /// width, fma, avx512f or version): the run goes on, but is not
+        /// bitwise identical to an uninterrupted one.
+        #[arg(long)]
+        allow_other_build: bool,
     },
     /// Draw a colour map (PNG) of rho, u, p or |v| of a 2D or 3D snapshot.
     Render(Box<render::RenderArgs>),
@@ -50,7 +55,8 @@ fn main() {
             dir,
             t_end,
             max_steps,
-        } => run::resume(&dir, t_end, max_steps),
+            allow_other_build,
+        } => run::resume(&dir, t_end, max_steps, allow_other_build),
         Command::Render(args) => render::render(&args),
         Command::Plot(args) => plot::plot(&args),
         Command::Bench(args) => bench::bench(&args),

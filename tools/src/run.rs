@@ -618,9 +618,37 @@ impl Plan {
 }
 
 /// `simd-sph resume DIR`: continue the run whose checkpoint is DIR/checkpoint.bin.
-pub fn resume(dir: &Path, t_end: Option<f64>, max_steps: Option<u64>) -> anyhow::Result<()> {
+pub fn resume(
+    dir: &Path,
+    t_end: Option<f64>,
+    max_steps: Option<u64>,
+    allow_other_build: bool,
+) -> anyhow::Result<()> {
     let path = dir.join("checkpoint.bin");
     let kind = checkpoint::kind(&path)?;
+    let here = match kind.value_bytes {
+        4 => checkpoint::Build::current::<f32>(),
+        _ => checkpoint::Build::current::<f64>(),
+    };
+    match checkpoint::build(&path)? {
+        None => eprintln!(
+            "warning: checkpoint {} records no build (format 1, unknown build): the resumed \
+             run is bitwise identical only if this build ({here}) wrote it",
+            path.display()
+        ),
+        Some(there) if there != here => {
+            let what = format!(
+                "checkpoint {} was written by the build {there}, this is {here}: the resumed \
+                 run would not be bitwise identical to an uninterrupted one",
+                path.display()
+            );
+            if !allow_other_build {
+                bail!("{what}; resume it with that build, or pass --allow-other-build");
+            }
+            eprintln!("warning: {what} (--allow-other-build)");
+        }
+        Some(_) => {}
+    }
     match (kind.value_bytes, kind.dim) {
         (4, 1) => resume_typed::<f32, 1>(dir, t_end, max_steps),
         (4, 2) => resume_typed::<f32, 2>(dir, t_end, max_steps),

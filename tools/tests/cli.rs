@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{dir, fails, ok, read};
+use common::{dir, fails, ok, read, simd_sph};
 
 /// A run interrupted after a checkpoint and resumed ends bitwise identical
 /// (final.csv holds every value in round-trip precision) to an
@@ -207,4 +207,90 @@ fn bad_input_gives_one_clear_message() {
     );
     let e = fails(&["run", "--ic", "/nonexistent/ic.csv", "--out", out]);
     assert!(e.contains("/nonexistent/ic.csv"), "{e}");
+}
+
+/// FNV-1a 64, the checkpoint's checksum, to re-seal an edited file.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// `body` with its checksum appended.
+fn sealed(mut body: Vec<u8>) -> Vec<u8> {
+    let sum = fnv1a(&body);
+    body.extend_from_slice(&sum.to_le_bytes());
+    body
+}
+
+/// A checkpoint records the build (precision, lanes, fma, avx512f,
+/// version); `resume` on another build refuses, naming both, unless
+/// --allow-other-build; a checkpoint without the record (format 1) loads
+/// with a warning.
+#[test]
+fn resume_checks_the_build() {
+    let d = dir("build");
+    ok(&[
+        "run",
+        "sedov",
+        "--n",
+        "16",
+        "--t-end",
+        "0.002",
+        "--quiet",
+        "--checkpoint-every",
+        "2",
+        "--max-steps",
+        "4",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let ck = d.join("checkpoint.bin");
+    let bytes = std::fs::read(&ck).unwrap();
+    let body = bytes[..bytes.len() - 8].to_vec();
+    // The record is the text block after magic, version, precision, dim.
+    let len = u64::from_le_bytes(body[24..32].try_into().unwrap()) as usize;
+    let record = String::from_utf8(body[32..32 + len].to_vec()).unwrap();
+    let lanes = record
+        .split_whitespace()
+        .find_map(|kv| kv.strip_prefix("lanes="))
+        .unwrap_or_else(|| panic!("no lanes in {record:?}"))
+        .to_string();
+    // Another lane width of the same number of digits.
+    let mut other = lanes.clone().into_bytes();
+    let last = other.last_mut().unwrap();
+    *last = if *last == b'9' { b'8' } else { *last + 1 };
+    let other = String::from_utf8(other).unwrap();
+    let edited = record.replace(&format!("lanes={lanes}"), &format!("lanes={other}"));
+    let mut b = body.clone();
+    b.splice(32..32 + len, edited.bytes());
+    std::fs::write(&ck, sealed(b)).unwrap();
+    let e = fails(&["resume", d.to_str().unwrap()]);
+    assert!(
+        e.contains(&format!("lanes={lanes}"))
+            && e.contains(&format!("lanes={other}"))
+            && e.contains("bitwise identical")
+            && e.contains("--allow-other-build"),
+        "{e}"
+    );
+    let out = simd_sph(&["resume", d.to_str().unwrap(), "--allow-other-build"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("warning") && stderr.contains(&format!("lanes={other}")),
+        "{stderr}"
+    );
+
+    // Format 1: no record; loads, with a warning.
+    let mut v1 = body.clone();
+    v1.drain(24..32 + len);
+    v1[12..16].copy_from_slice(&1u32.to_le_bytes());
+    std::fs::write(&ck, sealed(v1)).unwrap();
+    let out = simd_sph(&["resume", d.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("unknown build"), "{stderr}");
 }
