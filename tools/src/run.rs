@@ -65,6 +65,13 @@ pub struct RunArgs {
     /// layout (.hdf5, .h5; cargo feature hdf5); h is estimated when absent.
     #[arg(long, conflicts_with = "problem")]
     pub ic: Option<PathBuf>,
+    /// What the file's smoothing length means when the file does not say:
+    /// swift (support radius = kernel_gamma h, SWIFT's makeIC files) or
+    /// support. Default: support for CSV, swift for HDF5; a file's own
+    /// marker (simd-sph's `Convention` attribute or `# simd-sph` line,
+    /// SWIFT's HydroScheme group) wins.
+    #[arg(long, value_enum, requires = "ic")]
+    pub h_convention: Option<snapfile::HConv>,
     /// Periodic box for --ic: L (the box [0, L) on every axis) or lo,hi per
     /// axis (x0,x1[,y0,y1[,z0,z1]]). Default: the file's box (HDF5
     /// Header/BoxSize L: [0, L), or [-L/2, L/2) if the particles lie there;
@@ -175,7 +182,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let ic = match &args.ic {
         Some(path) => Some(
-            snapfile::read(path)
+            snapfile::read(path, args.h_convention)
                 .with_context(|| format!("reading initial conditions {}", path.display()))?,
         ),
         None => None,
@@ -281,9 +288,17 @@ fn setup<T: Real, const D: usize>(
     ic: Option<Snapshot>,
 ) -> anyhow::Result<(Setup<T, D>, String)> {
     if let (Some(path), Some(snap)) = (&args.ic, ic) {
-        let particles = convert::from_snapshot::<T, D>(&snap)
+        let mut particles = convert::from_snapshot::<T, D>(&snap)
             .with_context(|| format!("initial conditions {}", path.display()))?;
         let domain = ic_domain::<T, D>(args, &snap)?;
+        let wrapped = convert::wrap_positions(&mut particles, &domain);
+        if wrapped > 0 {
+            eprintln!(
+                "{}: wrapped {wrapped} particle positions into the periodic box {}",
+                path.display(),
+                describe_box(&domain)
+            );
+        }
         let gamma = args.gamma.unwrap_or(snap.gamma);
         let name = format!("{} (box {})", path.display(), describe_box(&domain));
         return Ok((
@@ -603,9 +618,37 @@ impl Plan {
 }
 
 /// `simd-sph resume DIR`: continue the run whose checkpoint is DIR/checkpoint.bin.
-pub fn resume(dir: &Path, t_end: Option<f64>, max_steps: Option<u64>) -> anyhow::Result<()> {
+pub fn resume(
+    dir: &Path,
+    t_end: Option<f64>,
+    max_steps: Option<u64>,
+    allow_other_build: bool,
+) -> anyhow::Result<()> {
     let path = dir.join("checkpoint.bin");
     let kind = checkpoint::kind(&path)?;
+    let here = match kind.value_bytes {
+        4 => checkpoint::Build::current::<f32>(),
+        _ => checkpoint::Build::current::<f64>(),
+    };
+    match checkpoint::build(&path)? {
+        None => eprintln!(
+            "warning: checkpoint {} records no build (format 1, unknown build): the resumed \
+             run is bitwise identical only if this build ({here}) wrote it",
+            path.display()
+        ),
+        Some(there) if there != here => {
+            let what = format!(
+                "checkpoint {} was written by the build {there}, this is {here}: the resumed \
+                 run would not be bitwise identical to an uninterrupted one",
+                path.display()
+            );
+            if !allow_other_build {
+                bail!("{what}; resume it with that build, or pass --allow-other-build");
+            }
+            eprintln!("warning: {what} (--allow-other-build)");
+        }
+        Some(_) => {}
+    }
     match (kind.value_bytes, kind.dim) {
         (4, 1) => resume_typed::<f32, 1>(dir, t_end, max_steps),
         (4, 2) => resume_typed::<f32, 2>(dir, t_end, max_steps),
