@@ -109,16 +109,26 @@ fn momentum_to_round_off_3d() {
 
 /// Small random velocities (5% of the sound speed): no strong shocks, so
 /// total energy changes only by the leapfrog's error.
-fn energy_case<const D: usize>(n: usize, steps: usize) {
+///
+/// The error is bounded relative to the initial kinetic energy, not the
+/// total: the thermal energy is about 1000 times the kinetic one here, so a
+/// bound of 1e-3 of the total would be the whole kinetic energy, and would
+/// pass with the viscous heating (which turns some 95% of that kinetic
+/// energy into heat in this run) off. Measured max |E(t) - E(0)| / K(0):
+/// 2D 0.066, 3D 0.035 (this session's release build); the bounds `bound`
+/// are about 1.5 times those. Checked to fail: with the viscous heating in
+/// `force.rs` (`half_pi` in du/dt) 5% short (0.475 Pi_ab), max |dE| / K(0)
+/// is 0.67 in 2D and 0.38 in 3D, while |dE| / E(0) is only 6.0e-4 and 5.3e-4,
+/// which the old bound of 1e-3 of the total let through; halved, 6.1 and 3.5.
+fn energy_case<const D: usize>(n: usize, steps: usize, bound: f64) {
     let mut sim = random_box::<D>(n, 0.05, 3);
     let d0 = sim.diagnostics();
     let mut worst: f64 = 0.0;
     for _ in 0..steps {
         let d = sim.step().unwrap();
-        worst = worst.max((d.total - d0.total).abs() / d0.total);
+        worst = worst.max((d.total - d0.total).abs() / d0.kinetic);
     }
     let d = sim.diagnostics();
-    let drift = (d.total - d0.total) / d0.total;
     common::figure(
         "conservation",
         &format!(
@@ -126,24 +136,29 @@ fn energy_case<const D: usize>(n: usize, steps: usize) {
             d.time
         ),
         format!(
-            "|E(t) - E(0)|/E(0) final {drift:.2e}, max {worst:.2e} (bound 1e-3); relative to \
-             the initial kinetic energy {:.2e}; kinetic energy {:.3e} -> {:.3e}",
+            "|E(t) - E(0)|/K(0) final {:.2e}, max {worst:.2e} (bound {bound}); relative to \
+             the total energy {:.2e}; kinetic energy {:.3e} -> {:.3e}, total {:.3e}",
             (d.total - d0.total) / d0.kinetic,
+            (d.total - d0.total) / d0.total,
             d0.kinetic,
-            d.kinetic
+            d.kinetic,
+            d0.total
         ),
     );
-    assert!(worst <= 1e-3, "{D}D: energy drift {worst:e} > 1e-3");
+    assert!(
+        worst <= bound,
+        "{D}D: energy drift {worst:e} of the initial kinetic energy > {bound}"
+    );
 }
 
 #[test]
 fn energy_in_smooth_run_2d() {
-    energy_case::<2>(32, 200);
+    energy_case::<2>(32, 200, 0.1);
 }
 
 #[test]
 fn energy_in_smooth_run_3d() {
-    energy_case::<3>(12, 100);
+    energy_case::<3>(12, 100, 0.055);
 }
 
 /// The energy error of the smooth run is the leapfrog's: it falls like

@@ -238,6 +238,31 @@ fn check_undisturbed(dim: usize, r: &Figures, min_count: usize) {
     );
 }
 
+/// The velocity and pressure L1 errors against the exact Riemann solution
+/// over |x| < WINDOW, each bounded (the bounds and their source are given
+/// at each call).
+fn check_l1(dim: usize, r: &Figures, v_bound: f64, p_bound: f64) {
+    common::figure(
+        "sod",
+        &format!("{dim}D velocity and pressure bounds"),
+        format!(
+            "mean |v - v_exact| = {:.4} (bound {v_bound}), mean |P - P_exact| = {:.4} \
+             (bound {p_bound})",
+            r.l1_v, r.l1_p
+        ),
+    );
+    assert!(
+        r.l1_v <= v_bound,
+        "{dim}D: mean |v - v_exact| = {} > {v_bound}",
+        r.l1_v
+    );
+    assert!(
+        r.l1_p <= p_bound,
+        "{dim}D: mean |P - P_exact| = {} > {p_bound}",
+        r.l1_p
+    );
+}
+
 #[test]
 fn sod_1d() {
     let r = run::<1>(800);
@@ -247,6 +272,11 @@ fn sod_1d() {
         "1D: mean |rho - rho_exact| = {} > 0.01",
         r.l1_rho
     );
+    // Bounds on v and P: about 1.5 times the values measured at this
+    // resolution (f64, default configuration, release build, 2026-12-15):
+    // mean |v - v_exact| = 0.0138, |P - P_exact| = 0.0060 (printed above
+    // by `report`).
+    check_l1(1, &r, 0.02, 0.009);
     check_undisturbed(1, &r, 100);
 }
 
@@ -280,5 +310,10 @@ fn sod_2d_strip() {
         "2D: mean |rho - rho_exact| = {} > {bound}",
         r.l1_rho
     );
+    // Bounds on v and P: about 1.5 times the values measured at this
+    // resolution (f64, default configuration, release build, 2026-12-15):
+    // mean |v - v_exact| = 0.0267, |P - P_exact| = 0.0141; like the density
+    // error, dominated by the stretched lattice of the rarefaction.
+    check_l1(2, &r, 0.04, 0.021);
     check_undisturbed(2, &r, 1000);
 }

@@ -318,8 +318,12 @@ pub fn load<T: Real, const D: usize>(
     let settings = String::from_utf8(r.bytes("run settings")?.to_vec())
         .map_err(|_| r.err("run settings are not UTF-8"))?;
     let ids = r.bytes("ids")?;
-    if ids.len() != 8 * n {
-        return Err(r.err(format!("ids have {} bytes, expected {}", ids.len(), 8 * n)));
+    // Not `8 * n`: a count of 2^61 or more wraps it to a small number.
+    if ids.len() % 8 != 0 || ids.len() / 8 != n {
+        return Err(r.err(format!(
+            "ids have {} bytes, expected 8 for each of {n} particles",
+            ids.len()
+        )));
     }
     let mut p = Particles::<T, D>::zeros(n);
     p.id = ids
