@@ -616,3 +616,67 @@ fn checkpoint_huge_count_is_an_error() {
     .unwrap();
     assert!(r.is_err());
 }
+
+/// The HDF5 reader on mutated files written by the crate's own writer.
+/// The HDF5 C library is not thread safe: the cases take turns on a lock
+/// (as in tests/formats.rs). Fewer cases than the others: each opens a file
+/// through libhdf5.
+#[cfg(feature = "hdf5")]
+mod hdf5_reader {
+    use super::*;
+    use simd_sph_tools::hdf5;
+
+    fn serial() -> std::sync::MutexGuard<'static, ()> {
+        static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        LOCK.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn h5_bytes(dim: usize, n: usize, seed: u64) -> Vec<u8> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.h5");
+        hdf5::write_snapshot(&path, &valid_snapshot(dim, n, seed)).unwrap();
+        std::fs::read(&path).unwrap()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: config().cases.min(100), ..config() })]
+
+        // IGNORED: libhdf5 (the system libhdf5_serial.so.103 this machine
+        // has) segfaults on some mutated files, inside H5Aiterate2 ->
+        // H5O__attr_iterate -> H5A__attr_release_table -> H5O_close ->
+        // H5F_decr_nopen_objs, called from hdf5_metno's attr_names_by in
+        // simd_sph_tools::hdf5::read_attr_f64. Found within ~40 cases,
+        // e.g. dim 1, n 11, seed 17068528644523916703, muts [Word { at:
+        // 15119244808847845835, word: [0, 0, 0, 0, 0, 0, 0, 64] }, Half {
+        // at: 16178624112208513038, word: [0, 0, 0, 0, 0, 1, 0, 0] }] (not
+        // minimised). A crash in the C library, not a Rust panic: the fix
+        // is not a small one here. Run with FUZZ_H5_TRACE=1 and
+        // `--ignored --test-threads=1` to print each case before it runs.
+        #[test]
+        #[ignore]
+        fn hdf5_mutated_valid_file(
+            dim in 1usize..=3,
+            n in 0usize..16,
+            seed in any::<u64>(),
+            muts in prop::collection::vec(bin_mutation(), 1..4),
+        ) {
+            let _guard = serial();
+            if std::env::var_os("FUZZ_H5_TRACE").is_some() {
+                eprintln!("hdf5 case: dim {dim} n {n} seed {seed} muts {muts:?}");
+            }
+            let mut buf = h5_bytes(dim, n, seed);
+            for m in &muts {
+                apply_bin(&mut buf, m);
+            }
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("in.h5");
+            std::fs::write(&path, &buf).unwrap();
+            let r = bounded("hdf5::read_snapshot", limit(buf.len()), || {
+                hdf5::read_snapshot(&path)
+            })?;
+            if let Ok(s) = &r {
+                prop_assert!(s.validate().is_ok(), "accepted an invalid snapshot");
+            }
+        }
+    }
+}
