@@ -382,6 +382,7 @@ fn name(e: &Error) -> String {
         Error::InvalidConfig { .. } => "InvalidConfig",
         Error::SupportTooLarge { .. } => "SupportTooLarge",
         Error::NotConverged { .. } => "NotConverged",
+        Error::NonFinite { field, .. } => return format!("NonFinite {field}"),
     };
     n.to_string()
 }

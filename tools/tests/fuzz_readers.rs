@@ -381,6 +381,25 @@ fn reseal(buf: &mut [u8]) {
 /// (4), max h iterations (8), density method and simd flags (2 x 4).
 const THREADS_AT: usize = 12 + 12 + 32 + 12 + 48 + 4 + 8 + 8;
 
+/// Bytes the build record (format 2 on: its length word and text, after
+/// the dimension) adds before the particle count; 0 for format 1 or when
+/// the length word is not plausible (a mutated buffer).
+fn build_record_len(buf: &[u8]) -> usize {
+    if buf.len() < 32 || u32::from_le_bytes(buf[12..16].try_into().unwrap()) < 2 {
+        return 0;
+    }
+    let len = u64::from_le_bytes(buf[24..32].try_into().unwrap());
+    if len > 4096 || len as usize + 32 > buf.len() {
+        return 0;
+    }
+    8 + len as usize
+}
+
+/// Where the `threads` field of a 2D checkpoint is in `buf`.
+fn threads_at(buf: &[u8]) -> usize {
+    THREADS_AT + build_record_len(buf)
+}
+
 /// Values that break a binary field: huge counts and lengths, NaN, inf,
 /// negative and zero values.
 fn bad_word() -> impl Strategy<Value = [u8; 8]> {
@@ -448,12 +467,13 @@ fn apply_bin(buf: &mut Vec<u8>, m: &BinMutation) {
             };
             if buf.len() >= w {
                 let mut at = at % (buf.len() - w + 1);
+                let threads = threads_at(buf);
                 // A checkpoint may ask for any number of worker threads and
                 // gets them (the run settings are trusted): a thread count
                 // of 10^12 is not what this test is about, so words that
                 // would land on it move past it.
-                if at + w > THREADS_AT && at < THREADS_AT + 8 {
-                    at = THREADS_AT + 8;
+                if at + w > threads && at < threads + 8 {
+                    at = threads + 8;
                 }
                 if at + w <= buf.len() {
                     buf[at..at + w].copy_from_slice(&word[..w]);
@@ -583,8 +603,9 @@ fn unmutated_files_load() {
     let (sim, _) = checkpoint::load::<f64, 2>(&path).unwrap();
     assert_eq!(sim.particles.len(), 64);
     assert_eq!(sim.config.threads, 0);
-    // THREADS_AT is where `save` puts the thread count.
-    assert_eq!(b[THREADS_AT..THREADS_AT + 8], 0u64.to_le_bytes());
+    // threads_at is where `save` puts the thread count.
+    let t = threads_at(&b);
+    assert_eq!(b[t..t + 8], 0u64.to_le_bytes());
 }
 
 /// A header that claims 2^61 particles with an empty id block (8 * 2^61
@@ -596,10 +617,10 @@ fn checkpoint_huge_count_is_an_error() {
     let n = 64u64;
     // Locate the id block: its length word (8 * n) followed by ids 0..n in
     // some order; rewrite count and block so that the block is empty.
-    let count_at = 12 + 12;
+    let count_at = 12 + 12 + build_record_len(&b);
     assert_eq!(b[count_at..count_at + 8], n.to_le_bytes());
     let ids_len = (8 * n).to_le_bytes();
-    let ids_at = (THREADS_AT + 8..b.len() - 8)
+    let ids_at = (threads_at(&b) + 8..b.len() - 8)
         .find(|&i| b[i..i + 8] == ids_len)
         .expect("id block length");
     let mut m = b[..ids_at].to_vec();
