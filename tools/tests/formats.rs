@@ -159,32 +159,7 @@ mod hdf5_ic {
     use super::*;
     use hdf5_metno as h5;
 
-    fn attr<T: h5::H5Type>(g: &h5::Group, name: &str, v: &[T]) {
-        g.new_attr::<T>()
-            .shape(v.len())
-            .create(name)
-            .unwrap()
-            .write_raw(v)
-            .unwrap();
-    }
-
-    fn scalar<T: h5::H5Type>(g: &h5::Group, name: &str, v: T) {
-        g.new_attr::<T>()
-            .shape(())
-            .create(name)
-            .unwrap()
-            .write_scalar(&v)
-            .unwrap();
-    }
-
-    fn dataset<T: h5::H5Type>(g: &h5::Group, name: &str, shape: &[usize], v: &[T]) {
-        g.new_dataset::<T>()
-            .shape(shape)
-            .create(name)
-            .unwrap()
-            .write_raw(v)
-            .unwrap();
-    }
+    use crate::common::h5w::{attr, dataset, scalar};
 
     /// Lattice of n^dim points in the unit box, as N x 3 rows (z = 0 in 2D).
     fn lattice(n: usize, dim: usize) -> Vec<f64> {

@@ -146,32 +146,7 @@ mod hdf5_ic {
     use super::*;
     use hdf5_metno as h5;
 
-    fn attr<T: h5::H5Type>(g: &h5::Group, name: &str, v: &[T]) {
-        g.new_attr::<T>()
-            .shape(v.len())
-            .create(name)
-            .unwrap()
-            .write_raw(v)
-            .unwrap();
-    }
-
-    fn scalar<T: h5::H5Type>(g: &h5::Group, name: &str, v: T) {
-        g.new_attr::<T>()
-            .shape(())
-            .create(name)
-            .unwrap()
-            .write_scalar(&v)
-            .unwrap();
-    }
-
-    fn dataset<T: h5::H5Type>(g: &h5::Group, name: &str, shape: &[usize], v: &[T]) {
-        g.new_dataset::<T>()
-            .shape(shape)
-            .create(name)
-            .unwrap()
-            .write_raw(v)
-            .unwrap();
-    }
+    use crate::common::h5w::{attr, dataset, scalar};
 
     /// SWIFT's makeIC layout in 2D: no HydroScheme group, no marker,
     /// SmoothingLength `h` (SWIFT's convention) when given.

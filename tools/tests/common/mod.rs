@@ -51,3 +51,40 @@ pub fn read(p: &Path) -> String {
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("UTF-8 path")
 }
+
+/// Writing HDF5 test files by hand (attributes and datasets in the SWIFT
+/// or GADGET layout), for the tests that read them back.
+#[cfg(feature = "hdf5")]
+pub mod h5w {
+    use hdf5_metno as h5;
+
+    /// An attribute holding the array `v`.
+    pub fn attr<T: h5::H5Type>(g: &h5::Group, name: &str, v: &[T]) {
+        g.new_attr::<T>()
+            .shape(v.len())
+            .create(name)
+            .unwrap()
+            .write_raw(v)
+            .unwrap();
+    }
+
+    /// A scalar attribute.
+    pub fn scalar<T: h5::H5Type>(g: &h5::Group, name: &str, v: T) {
+        g.new_attr::<T>()
+            .shape(())
+            .create(name)
+            .unwrap()
+            .write_scalar(&v)
+            .unwrap();
+    }
+
+    /// A dataset of `shape` holding `v`.
+    pub fn dataset<T: h5::H5Type>(g: &h5::Group, name: &str, shape: &[usize], v: &[T]) {
+        g.new_dataset::<T>()
+            .shape(shape)
+            .create(name)
+            .unwrap()
+            .write_raw(v)
+            .unwrap();
+    }
+}
