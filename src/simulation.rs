@@ -297,11 +297,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             });
         }
         let start = Instant::now();
-        // A value made non-finite between steps (the fields are public) is
-        // named before it can mislead the grid or the h iteration.
-        if !self.canary().is_finite() {
-            self.check_finite(self.steps + 1)?;
-        }
         // One entry into the pool per step: the passes inside run there
         // without a hand-off each.
         // A system too small to split runs on the caller's thread (the
@@ -326,6 +321,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// DRIFT1, CALCFORCES, KICK, DRIFT2 and the next dt (inside the pool:
     /// `self.pool` is `Global` meanwhile, so nested loops run inline).
     fn advance(&mut self, dt: f64) -> Result<()> {
+        // A value made non-finite between steps (the fields are public) is
+        // named before it can mislead the grid or the h iteration.
+        if !self.canary().is_finite() {
+            self.check_finite(self.steps + 1)?;
+        }
         self.drift1(dt);
         self.calc_forces()?;
         self.kick(dt)?;
