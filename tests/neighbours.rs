@@ -112,6 +112,22 @@ fn brute_force<const D: usize>(
     (out, max_images)
 }
 
+/// The grid the passes walk: cells of `support / reach`, the particles
+/// sorted into them, every cell linked for its own largest h (both ways).
+fn linked_grid<const D: usize>(
+    domain: &Domain<f64, D>,
+    p: &mut Particles<f64, D>,
+    support: f64,
+    reach: usize,
+) -> CellGrid<f64, D> {
+    let mut grid = CellGrid::<f64, D>::new(reach);
+    grid.plan(domain, &p.pos, support).unwrap();
+    grid.sort_and_fill(p, &mut Vec::new());
+    grid.link(&p.h, 1.0);
+    grid.build_full_links();
+    grid
+}
+
 /// One case: `n` random particles in `[lo, hi)` with h uniform in
 /// `[h_max / 3, h_max)`, a grid of `reach` cells per support radius.
 /// Checks the symmetric and the gather pass against brute force; returns
@@ -153,14 +169,10 @@ fn check_spread<const D: usize>(
     p.h = common::random_values(&mut rng, n, h_max / spread, h_max);
     let h_top = p.h.iter().cloned().fold(0.0, f64::max);
     let h_low = p.h.iter().cloned().fold(f64::INFINITY, f64::min);
-    let mut grid = CellGrid::<f64, D>::new(reach);
     // Cells from the largest h for the classic spread, from the smallest
     // for a wide one.
     let cell_h = if spread > 3.0 { h_low } else { h_top };
-    grid.plan(&domain, &p.pos, cell_h).unwrap();
-    grid.sort_and_fill(&mut p, &mut Vec::new());
-    grid.link(&p.h, 1.0);
-    grid.build_full_links();
+    let grid = linked_grid(&domain, &mut p, cell_h, reach);
     for (i, &h) in p.h.iter().enumerate() {
         let reach = grid.cell_reach[grid.cell_of[i] as usize];
         assert!(
@@ -356,11 +368,7 @@ fn clustered_across_periodic_edge() {
         }
     }
     p.h = common::random_values(&mut rng, n, 0.01, 0.1);
-    let mut grid = CellGrid::<f64, 2>::new(1);
-    grid.plan(&domain, &p.pos, 0.1).unwrap();
-    grid.sort_and_fill(&mut p, &mut Vec::new());
-    grid.link(&p.h, 1.0);
-    grid.build_full_links();
+    let grid = linked_grid(&domain, &mut p, 0.1, 1);
     let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
     let inter = CountIds { id: &id };
     let geo = Geometry::of(&p);
@@ -412,12 +420,8 @@ fn far_outlier_in_open_box() {
     p.pos = common::random_points(&mut rng, n, [0.0; 2], [1.0; 2]);
     p.pos[0][n - 1] = 1e25;
     p.h = common::random_values(&mut rng, n, 0.05, 0.1);
-    let mut grid = CellGrid::<f64, 2>::new(1);
-    grid.plan(&domain, &p.pos, 0.1).unwrap();
+    let grid = linked_grid(&domain, &mut p, 0.1, 1);
     assert!(grid.dims.iter().all(|&d| d >= 1), "{:?}", grid.dims);
-    grid.sort_and_fill(&mut p, &mut Vec::new());
-    grid.link(&p.h, 1.0);
-    grid.build_full_links();
     let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
     let inter = CountIds { id: &id };
     let geo = Geometry::of(&p);

@@ -51,12 +51,10 @@ fn resume_is_bitwise_identical() {
     }
 }
 
-/// A corrupted or truncated checkpoint is refused with its name, and the
-/// previous state on disk is untouched.
-#[test]
-fn damaged_checkpoint_is_refused() {
-    let d = dir("damaged");
-    ok(&[
+/// A small Sedov run in `d` with a checkpoint every 2 steps, plus `extra`.
+fn sedov_with_checkpoints(d: &std::path::Path, extra: &[&str]) {
+    let out = d.to_str().unwrap();
+    let mut args = vec![
         "run",
         "sedov",
         "--n",
@@ -66,9 +64,18 @@ fn damaged_checkpoint_is_refused() {
         "--quiet",
         "--checkpoint-every",
         "2",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out]);
+    ok(&args);
+}
+
+/// A corrupted or truncated checkpoint is refused with its name, and the
+/// previous state on disk is untouched.
+#[test]
+fn damaged_checkpoint_is_refused() {
+    let d = dir("damaged");
+    sedov_with_checkpoints(&d, &[]);
     let ck = d.join("checkpoint.bin");
     let bytes = std::fs::read(&ck).unwrap();
     std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
@@ -233,21 +240,7 @@ fn sealed(mut body: Vec<u8>) -> Vec<u8> {
 #[test]
 fn resume_checks_the_build() {
     let d = dir("build");
-    ok(&[
-        "run",
-        "sedov",
-        "--n",
-        "16",
-        "--t-end",
-        "0.002",
-        "--quiet",
-        "--checkpoint-every",
-        "2",
-        "--max-steps",
-        "4",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
+    sedov_with_checkpoints(&d, &["--max-steps", "4"]);
     let ck = d.join("checkpoint.bin");
     let bytes = std::fs::read(&ck).unwrap();
     let body = bytes[..bytes.len() - 8].to_vec();
