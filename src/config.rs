@@ -38,6 +38,18 @@ pub enum AlphaSource {
     CompressionRate,
 }
 
+/// How particles share the time step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeStepping {
+    /// One step for every particle, the smallest any particle needs: the
+    /// seed's drift-kick-drift leapfrog with predicted v and u.
+    Global,
+    /// Each particle on its own power-of-two fraction of a block of time,
+    /// kick-drift-kick, only the particles whose step ends computed (see
+    /// `timebins`).
+    Bins,
+}
+
 /// Everything that steers a run. Numbers are f64 whatever the precision of
 /// the particles; they are converted where they are used.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,6 +91,13 @@ pub struct Config {
     pub cfl: f64,
     /// Use this fixed time step instead of the Courant condition.
     pub fixed_dt: Option<f64>,
+    /// One global step or individual power-of-two steps (default global).
+    pub timestep: TimeStepping,
+    /// With bins: no particle's step exceeds this factor times the shortest
+    /// step among its neighbours, and a neighbour whose step is longer is
+    /// woken up (Saitoh and Makino 2009). None turns the limiter off
+    /// (default Some(4), as in SWIFT and GADGET-4).
+    pub max_step_ratio: Option<f64>,
     /// Smoothing kernel (default the M4 cubic spline). Set it with
     /// [`Config::with_kernel`], which also sets the kernel's neighbour target.
     pub kernel: KernelKind,
@@ -132,6 +151,8 @@ impl Config {
             conduction: 0.0,
             cfl: 0.1,
             fixed_dt: None,
+            timestep: TimeStepping::Global,
+            max_step_ratio: Some(4.0),
             kernel: KernelKind::CubicSpline,
             neighbours: default_neighbours(dim),
             h_tolerance: 1e-4,
@@ -239,6 +260,29 @@ impl Config {
         if let Some(dt) = self.fixed_dt {
             if !(dt.is_finite() && dt > 0.0) {
                 return bad("dt", dt, "must be finite and positive");
+            }
+        }
+        if self.timestep == TimeStepping::Bins {
+            if let Some(dt) = self.fixed_dt {
+                return bad(
+                    "dt",
+                    dt,
+                    "a fixed step and time bins exclude each other (use the global step)",
+                );
+            }
+            if self.density == DensityMethod::Continuity {
+                return Err(Error::InvalidConfig {
+                    name: "density",
+                    value: "continuity".into(),
+                    reason: "time bins need the summation density (an inactive particle's \
+                             integrated rho has no defined value between its steps)"
+                        .into(),
+                });
+            }
+        }
+        if let Some(r) = self.max_step_ratio {
+            if !(r.is_finite() && r >= 2.0) {
+                return bad("max_step_ratio", r, "must be finite and >= 2 (or off)");
             }
         }
         if !(self.neighbours.is_finite() && self.neighbours > 1.0) {

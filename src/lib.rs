@@ -25,8 +25,9 @@ pub mod real;
 pub mod schedule;
 pub mod simulation;
 pub mod stats;
+pub mod timebins;
 
-pub use config::{AlphaSource, Config, DensityMethod, ViscosityForm};
+pub use config::{AlphaSource, Config, DensityMethod, TimeStepping, ViscosityForm};
 pub use domain::Domain;
 pub use eos::Eos;
 pub use error::{Error, Result};

@@ -52,6 +52,17 @@ pub struct Particles<T: Real, const D: usize> {
     /// div v of the last step, for the time-dependent viscosity's
     /// compression rate (`AlphaSource::CompressionRate`; unused otherwise).
     pub div_v: Vec<T>,
+    /// The grad-h factor Omega = 1 + h/(d rho) d rho/dh (floored at 0.2)
+    /// of the particle's last density (unused without grad-h).
+    pub omega: Vec<T>,
+    /// Viscosity strength of the particle's last force computation: alpha
+    /// times the Balsara factor (unused without a switch).
+    pub strength: Vec<T>,
+    /// With time bins: the tick of the current block at which the
+    /// particle's step began (see `timebins`; unused with a global step).
+    pub step_begin: Vec<u64>,
+    /// With time bins: the tick at which the particle's step ends.
+    pub step_end: Vec<u64>,
 }
 
 /// The most particles a simulation holds: the engine, the cells and the
@@ -93,6 +104,10 @@ impl<T: Real, const D: usize> Particles<T, D> {
             rho_state: z(),
             alpha: z(),
             div_v: z(),
+            omega: vec![T::from_f64(1.0); n],
+            strength: z(),
+            step_begin: vec![0; n],
+            step_end: vec![0; n],
         }
     }
 
@@ -153,7 +168,7 @@ impl<T: Real, const D: usize> Particles<T, D> {
     /// Every floating-point field with its name, in a fixed order: the one
     /// list that reordering and checkpoints walk, so no field can be forgotten.
     pub fn real_fields_mut(&mut self) -> Vec<(&'static str, &mut Vec<T>)> {
-        let mut f: Vec<(&'static str, &mut Vec<T>)> = Vec::with_capacity(13 + 4 * D);
+        let mut f: Vec<(&'static str, &mut Vec<T>)> = Vec::with_capacity(15 + 4 * D);
         self.for_each_real_field(|name, field| f.push((name, field)));
         f
     }
@@ -191,6 +206,8 @@ impl<T: Real, const D: usize> Particles<T, D> {
             ("rho_state", &mut self.rho_state),
             ("alpha", &mut self.alpha),
             ("div_v", &mut self.div_v),
+            ("omega", &mut self.omega),
+            ("strength", &mut self.strength),
         ] {
             f(name, field);
         }
@@ -208,6 +225,8 @@ impl<T: Real, const D: usize> Particles<T, D> {
         debug_assert_eq!(order.len(), self.len());
         self.for_each_real_field(|_, field| gather(field, order, scratch));
         gather(&mut self.id, order, id_scratch);
+        gather(&mut self.step_begin, order, id_scratch);
+        gather(&mut self.step_end, order, id_scratch);
     }
 
     /// Checks the primary state: finite positions and velocities, positive
@@ -235,6 +254,10 @@ impl<T: Real, const D: usize> Particles<T, D> {
             ("rho_state", self.rho_state.len()),
             ("alpha", self.alpha.len()),
             ("div_v", self.div_v.len()),
+            ("omega", self.omega.len()),
+            ("strength", self.strength.len()),
+            ("step_begin", self.step_begin.len()),
+            ("step_end", self.step_end.len()),
         ];
         for k in 0..D {
             lengths.push((["x", "y", "z"][k], self.pos[k].len()));

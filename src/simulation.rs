@@ -10,7 +10,7 @@
 
 use std::time::Instant;
 
-use crate::config::{AlphaSource, Config, DensityMethod, ViscosityForm};
+use crate::config::{AlphaSource, Config, DensityMethod, TimeStepping, ViscosityForm};
 use crate::density::{newton_h, Density, DensitySums, FlowDensity, HStep};
 use crate::domain::Domain;
 use crate::engine::{self, Accum, Engine, Geometry, Interaction};
@@ -20,7 +20,9 @@ use crate::grid::CellGrid;
 use crate::kernel::{unit_ball_volume, CubicSpline, KernelKind, WendlandC2, WendlandC4};
 use crate::particles::Particles;
 use crate::real::Real;
+use crate::timebins::{self, Block, TICKS};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Particles per rayon task in the per-particle loops: element-wise, so the
 /// result is the same for any split; large enough to pay for the task.
@@ -80,6 +82,12 @@ pub struct StepStats {
     pub time_force: f64,
     /// Seconds in the rest of the step (drift, kick, time step, diagnostics).
     pub time_other: f64,
+    /// Particles updated (density, forces, kick) in the step: all of them
+    /// with a global step, the active ones with bins.
+    pub active: usize,
+    /// With bins: the number of distinct step lengths in use after the step
+    /// (1 with a global step).
+    pub bins: usize,
 }
 
 /// A running SPH simulation.
@@ -98,6 +106,13 @@ pub struct Simulation<T: Real, const D: usize> {
     pub next_dt: f64,
     /// Counters of the last force computation.
     pub stats: StepStats,
+    /// Particle-updates so far: the sum over steps of the particles whose
+    /// density and force were computed (N per global step).
+    pub updates: u64,
+    /// With bins, the block of time the particles' steps are counted in;
+    /// None where every particle is synchronised (between blocks, and
+    /// always with a global step).
+    pub block: Option<Block>,
     grid: CellGrid<T, D>,
     scratch: Vec<T>,
     density_out: Vec<Vec<T>>,
@@ -112,9 +127,18 @@ pub struct Simulation<T: Real, const D: usize> {
     h_sample: Vec<f64>,
     /// 1/h per particle for the passes (see `Force::with_derived`).
     h_inv: Vec<T>,
-    /// Viscosity strength per particle (alpha times the Balsara factor),
-    /// when a switch is on.
-    strength: Vec<T>,
+    /// The particles updated in this step (all, or the active ones).
+    updating: Vec<u32>,
+    /// Whether some particles are not updated in this step (bins).
+    partial: bool,
+    /// Per particle, its step length (the limiter's input).
+    span: Vec<u64>,
+    /// Per particle, whether the limiter woke it up.
+    wake: Vec<AtomicBool>,
+    /// Per updated particle, its next step (the limiter's output).
+    new_steps: Vec<u64>,
+    /// Per updated particle, values of the viscosity switch.
+    switched: Vec<(T, T, T)>,
 }
 
 impl<T: Real, const D: usize> Simulation<T, D> {
@@ -220,6 +244,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             total: 0.0,
         };
         let mut canary = 0.0;
+        // With bins, v and u hold the half-kicked values of each particle's
+        // step; the predicted ones are everybody's at the current time.
+        let (vel, u) = if self.block.is_some() {
+            (&p.vel_pred, &p.u_pred)
+        } else {
+            (&p.vel, &p.u)
+        };
         for i in 0..p.len() {
             let m = p.mass[i].to_f64();
             d.mass += m;
@@ -229,13 +260,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
             let mut v2 = 0.0;
             for k in 0..D {
-                let v = p.vel[k][i].to_f64();
+                let v = vel[k][i].to_f64();
                 d.momentum[k] += m * v;
                 v2 += v * v;
             }
             d.momentum_scale += m * v2.sqrt();
             d.kinetic += 0.5 * m * v2;
-            d.thermal += m * p.u[i].to_f64();
+            d.thermal += m * u[i].to_f64();
         }
         d.total = d.kinetic + d.thermal;
         (d, canary)
@@ -288,15 +319,32 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         Ok(())
     }
 
-    /// One leapfrog step of `next_dt` (or less, to land on `t_max`).
+    /// One step, landing on `t_max` rather than beyond it: a leapfrog step
+    /// of `next_dt` (or less) with a global step; with bins, the advance to
+    /// the next time at which some particle's step ends (a block never
+    /// reaches past `t_max`, so every particle is synchronised there).
     pub fn step_to(&mut self, t_max: f64) -> Result<Diagnostics<D>> {
+        if self.uses_bins() {
+            return self.step_with(Advance::Bins { t_max });
+        }
         let dt = self.next_dt.min(t_max - self.time).max(0.0);
         self.step_dt(dt)
     }
 
-    /// One leapfrog step of `next_dt`.
+    /// One leapfrog step of `next_dt` (with bins: one step towards no end time).
     pub fn step(&mut self) -> Result<Diagnostics<D>> {
+        if self.uses_bins() {
+            return self.step_with(Advance::Bins {
+                t_max: f64::INFINITY,
+            });
+        }
         self.step_dt(self.next_dt)
+    }
+
+    /// Whether steps run on time bins (also to finish a block begun with
+    /// bins if the config changed since).
+    fn uses_bins(&self) -> bool {
+        self.config.timestep == TimeStepping::Bins || self.block.is_some()
     }
 
     fn step_dt(&mut self, dt: f64) -> Result<Diagnostics<D>> {
@@ -307,7 +355,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 reason: "the time step must be finite and positive".into(),
             });
         }
+        self.step_with(Advance::Global { dt })
+    }
+
+    fn step_with(&mut self, how: Advance) -> Result<Diagnostics<D>> {
         let start = Instant::now();
+        let before = self.time;
         // One entry into the pool per step: the passes inside run there
         // without a hand-off each.
         // A system too small to split runs on the caller's thread (the
@@ -315,9 +368,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let pool = std::mem::replace(&mut self.pool, Pool::Inline);
         let small = self.particles.len() < SMALL_SYSTEM;
         let here = if small { &Pool::Caller } else { &pool };
-        let result = in_pool(here, || self.advance(dt));
+        let result = in_pool(here, || match how {
+            Advance::Global { dt } => self.advance(dt),
+            Advance::Bins { t_max } => self.advance_bins(t_max),
+        });
         self.pool = pool;
         result?;
+        let dt = self.time - before;
         let (mut d, canary) = self.diagnostics_and_canary();
         if !(canary.is_finite() && d.total.is_finite()) {
             self.check_finite(self.steps)?;
@@ -343,7 +400,349 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.drift2(dt);
         self.time += dt;
         self.steps += 1;
+        self.updates += self.particles.len() as u64;
+        self.stats.bins = 1;
         self.next_dt = self.courant_dt()?;
+        Ok(())
+    }
+
+    /// With bins: opens a block where the particles are synchronised, drifts
+    /// everybody to the next end of a step, computes the particles whose
+    /// step ends there, kicks them to the end of their step and (unless the
+    /// block ends) into their next one.
+    fn advance_bins(&mut self, t_max: f64) -> Result<()> {
+        if !self.canary().is_finite() {
+            self.check_finite(self.steps + 1)?;
+        }
+        if self.block.is_none() {
+            self.open_block(t_max)?;
+        }
+        let Some(mut block) = self.block else {
+            unreachable!("a block was opened")
+        };
+        let p = &self.particles;
+        let now = block.tick;
+        let next = in_pool(&self.pool, || {
+            p.step_end
+                .par_iter()
+                .with_min_len(MIN_LEN)
+                .copied()
+                .min()
+                .unwrap_or(TICKS)
+        });
+        if let Some(i) = (next <= now || next > TICKS)
+            .then(|| p.step_end.iter().position(|&e| e == next))
+            .flatten()
+        {
+            return Err(Error::InvalidValue {
+                id: p.id[i],
+                index: i,
+                field: "step_end",
+                value: next as f64,
+                expected: "a tick after the block's current one and within the block",
+            });
+        }
+        self.drift_bins(&block, now, next);
+        block.tick = next;
+        self.block = Some(block);
+        self.time = block.time_at(next);
+        self.guess_h_of_active(&block);
+        self.calc_forces(0.0)?;
+        self.kick_active(&block, Kick::Close)?;
+        self.steps += 1;
+        self.updates += self.updating.len() as u64;
+        if next == TICKS {
+            // The block ends: every particle finished its step here.
+            debug_assert_eq!(self.updating.len(), self.particles.len());
+            self.block = None;
+            self.stats.bins = self.count_bins(None);
+            self.next_dt = self.courant_dt()?;
+            return Ok(());
+        }
+        self.next_steps(&block)?;
+        self.kick_active(&block, Kick::Open)?;
+        self.wake_up(&block);
+        self.stats.bins = self.count_bins(Some(&block));
+        let first = self.particles.step_end.iter().copied().min().unwrap_or(TICKS);
+        self.next_dt = (first - next) as f64 * block.tick_len();
+        Ok(())
+    }
+
+    /// Starts a block at the current (synchronised) time: each particle's
+    /// step from its own criteria, rounded down to a power-of-two fraction
+    /// of the block, limited against its neighbours'; then the opening half
+    /// kicks. The block is as long as the longest step any particle may
+    /// take, and ends at `t_max` at the latest.
+    fn open_block(&mut self, t_max: f64) -> Result<()> {
+        // The limiter's neighbours (the grid of the last step is gone after
+        // a restore, or stale if the caller moved particles).
+        self.rebuild_grid()?;
+        let n = self.particles.len();
+        let dts = self.particle_dts()?;
+        let longest = dts.iter().copied().fold(0.0, f64::max);
+        let len = longest.min(t_max - self.time);
+        if !(len.is_finite() && len > 0.0) {
+            return Err(Error::InvalidConfig {
+                name: "dt",
+                value: len.to_string(),
+                reason: format!(
+                    "no time left before t = {t_max} to step to, or no step to take \
+                     (cold, static gas)"
+                ),
+            });
+        }
+        let block = Block {
+            start: self.time,
+            len,
+            tick: 0,
+        };
+        self.span.clear();
+        for (i, &dt) in dts.iter().enumerate() {
+            let Some(s) = timebins::ticks_for(len, dt) else {
+                let p = &self.particles;
+                return Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "dt",
+                    value: dt,
+                    expected: "at least 2^-40 of the longest step (a deeper hierarchy of \
+                               time bins than the integer timeline holds)",
+                });
+            };
+            self.span.push(s);
+        }
+        self.updating.clear();
+        self.updating.extend(0..n as u32);
+        self.limit_steps();
+        let p = &mut self.particles;
+        for (i, &s) in self.new_steps.iter().enumerate() {
+            p.step_begin[i] = 0;
+            p.step_end[i] = s;
+        }
+        self.block = Some(block);
+        self.kick_active(&block, Kick::Open)
+    }
+
+    /// Each particle's own step: the Courant condition on its signal
+    /// velocity and the limit on the fall of u (see `courant_dt`).
+    fn particle_dts(&self) -> Result<Vec<f64>> {
+        let p = &self.particles;
+        let (cfl, evolves) = (self.config.cfl, self.config.eos.evolves_energy());
+        let dts: Vec<f64> = in_pool(&self.pool, || {
+            (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|i| particle_dt(p, i, cfl, evolves))
+                .collect()
+        });
+        if let Some(i) = dts.iter().position(|dt| !(dt.is_finite() && *dt > 0.0)) {
+            return Err(Error::InvalidValue {
+                id: p.id[i],
+                index: i,
+                field: "dt",
+                value: dts[i],
+                expected: "finite and positive (no signal velocity sets its step: cold, \
+                           static gas needs a fixed global dt)",
+            });
+        }
+        Ok(dts)
+    }
+
+    /// The limiter over `self.updating` (their candidate steps in
+    /// `self.span` at their own index, everybody else's current step
+    /// length there too): the steps into `self.new_steps`, wake-up flags
+    /// into `self.wake`.
+    fn limit_steps(&mut self) {
+        let n = self.particles.len();
+        if self.wake.len() != n {
+            self.wake = (0..n).map(|_| AtomicBool::new(false)).collect();
+        }
+        let Some(ratio) = self.config.max_step_ratio else {
+            self.new_steps.clear();
+            let span = &self.span;
+            self.new_steps
+                .extend(self.updating.iter().map(|&i| span[i as usize]));
+            return;
+        };
+        let start = Instant::now();
+        self.grid.build_full_links();
+        self.stats.time_neighbours += start.elapsed().as_secs_f64();
+        let p = &self.particles;
+        let (grid, span, list, steps, wake) = (
+            &self.grid,
+            &self.span,
+            &self.updating,
+            &mut self.new_steps,
+            &self.wake,
+        );
+        let listed = |b: usize| match self.block {
+            Some(bl) => p.step_end[b] == bl.tick,
+            None => true,
+        };
+        in_pool(&self.pool, || {
+            timebins::limit(grid, &p.pos, &p.h, list, span, ratio, steps, wake, listed)
+        });
+    }
+
+    /// The next step of every particle whose step ended now: its own
+    /// criteria, no longer than the hierarchy allows from this tick, then
+    /// the limiter.
+    fn next_steps(&mut self, block: &Block) -> Result<()> {
+        let p = &self.particles;
+        let (cfl, evolves) = (self.config.cfl, self.config.eos.evolves_energy());
+        let longest = timebins::longest_from(block.tick);
+        self.span.clear();
+        self.span
+            .extend(p.step_begin.iter().zip(&p.step_end).map(|(b, e)| e - b));
+        for &i in &self.updating {
+            let i = i as usize;
+            let dt = particle_dt(p, i, cfl, evolves);
+            let Some(s) = timebins::ticks_for(block.len, dt) else {
+                return Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "dt",
+                    value: dt,
+                    expected: "finite, positive and at least 2^-40 of the block \
+                               (a deeper hierarchy than the integer timeline holds)",
+                });
+            };
+            self.span[i] = s.min(longest);
+        }
+        self.limit_steps();
+        let p = &mut self.particles;
+        for (j, &i) in self.updating.iter().enumerate() {
+            let i = i as usize;
+            p.step_begin[i] = block.tick;
+            p.step_end[i] = block.tick + self.new_steps[j];
+        }
+        Ok(())
+    }
+
+    /// The particles the limiter flagged, in the middle of a step that
+    /// would last too long next to a neighbour's new short one: their step
+    /// is cut to end at the next update, and the part of their opening half
+    /// kick (and of the drift with it) for the time they will not run is
+    /// taken back.
+    fn wake_up(&mut self, block: &Block) {
+        let p = &mut self.particles;
+        let first = p.step_end.iter().copied().min().unwrap_or(TICKS);
+        let tick = block.tick_len();
+        let evolves = self.config.eos.evolves_energy();
+        for i in 0..p.len() {
+            if !self.wake[i].swap(false, Ordering::Relaxed) {
+                continue;
+            }
+            let end = p.step_end[i];
+            if end <= first {
+                continue;
+            }
+            // Half the velocity change of the part of the step cut off.
+            let back = 0.5 * (end - first) as f64 * tick;
+            let ran = (block.tick - p.step_begin[i]) as f64 * tick;
+            for k in 0..D {
+                let dv = p.acc[k][i].to_f64() * back;
+                p.vel[k][i] = T::from_f64(p.vel[k][i].to_f64() - dv);
+                let x = T::from_f64(p.pos[k][i].to_f64() - dv * ran);
+                p.pos[k][i] = self.domain.wrap(k, x);
+            }
+            if evolves {
+                p.u[i] = T::from_f64(p.u[i].to_f64() - p.du_dt[i].to_f64() * back);
+            }
+            p.step_end[i] = first;
+        }
+    }
+
+    /// The number of distinct step lengths in use (with bins).
+    fn count_bins(&self, block: Option<&Block>) -> usize {
+        let Some(_) = block else {
+            return 1;
+        };
+        let p = &self.particles;
+        let mut used = 0u64;
+        for (b, e) in p.step_begin.iter().zip(&p.step_end) {
+            used |= 1 << (63 - (e - b).max(1).leading_zeros());
+        }
+        used.count_ones() as usize
+    }
+
+    /// Drifts every particle from tick `from` to `to` (see `timebins::drift`).
+    fn drift_bins(&mut self, block: &Block, from: u64, to: u64) {
+        let p = &mut self.particles;
+        let domain = &self.domain;
+        in_pool(&self.pool, || {
+            timebins::drift(
+                block,
+                from,
+                to,
+                domain,
+                &mut p.pos,
+                &p.vel,
+                &p.acc,
+                &mut p.vel_pred,
+                &p.u,
+                &p.du_dt,
+                &mut p.u_pred,
+                &p.step_begin,
+                &p.step_end,
+            )
+        });
+    }
+
+    /// First guess of h for the particles whose step ends at the block's
+    /// tick, from the continuity equation over their step (as `drift1`).
+    fn guess_h_of_active(&mut self, block: &Block) {
+        let p = &mut self.particles;
+        let (lo, hi) = (T::from_f64(0.8), T::from_f64(1.25));
+        let one = T::from_f64(1.0);
+        let d = T::from_f64(D as f64);
+        let tick = block.tick_len();
+        for i in 0..p.len() {
+            if p.step_end[i] != block.tick {
+                continue;
+            }
+            let full = T::from_f64((p.step_end[i] - p.step_begin[i]) as f64 * tick);
+            let f = one - full * p.drho_dt[i] / (d * p.rho[i]);
+            p.h[i] *= f.max(lo).min(hi);
+        }
+    }
+
+    /// The half kicks of the updated particles: closing their step (with
+    /// the forces just computed) or opening the next one.
+    fn kick_active(&mut self, block: &Block, kick: Kick) -> Result<()> {
+        let p = &mut self.particles;
+        let tick = block.tick_len();
+        let evolves = self.config.eos.evolves_energy();
+        let zero = T::splat(Default::default());
+        for &i in &self.updating {
+            let i = i as usize;
+            let half = T::from_f64(0.5 * (p.step_end[i] - p.step_begin[i]) as f64 * tick);
+            for k in 0..D {
+                p.vel[k][i] += p.acc[k][i] * half;
+            }
+            if evolves {
+                p.u[i] += p.du_dt[i] * half;
+            }
+            if kick == Kick::Close {
+                // The particle is synchronised here: its predicted values
+                // are its values.
+                for k in 0..D {
+                    p.vel_pred[k][i] = p.vel[k][i];
+                }
+                p.u_pred[i] = p.u[i];
+            }
+            let u = p.u[i];
+            if !(u > zero && u.is_finite()) {
+                return Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "u",
+                    value: u.to_f64(),
+                    expected: "positive after the kick (time step too large for the energy \
+                               equation)",
+                });
+            }
+        }
         Ok(())
     }
 
@@ -473,18 +872,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             (0..p.len())
                 .into_par_iter()
                 .with_min_len(MIN_LEN)
-                .map(|i| {
-                    let mut dt = f64::INFINITY;
-                    let v = p.v_sig[i].to_f64();
-                    if v > 0.0 {
-                        dt = dt.min(cfl * p.h[i].to_f64() / v);
-                    }
-                    let du = p.du_dt[i].to_f64();
-                    if du < 0.0 && evolves {
-                        dt = dt.min(0.25 * p.u[i].to_f64() / -du);
-                    }
-                    dt
-                })
+                .map(|i| particle_dt(p, i, cfl, evolves))
                 .reduce(|| f64::INFINITY, f64::min)
         });
         if !(dt.is_finite() && dt > 0.0) {
@@ -535,54 +923,26 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 });
         });
         if self.config.grad_h {
-            let drho_dh = &self.density_out[1];
+            self.update_omega();
+            let (omega, p_rho2) = (&self.particles.omega, &mut self.scratch);
             in_pool(&self.pool, || {
-                crate::force::divide_by_omega::<T, D>(&p.h, &p.rho, drho_dh, p_rho2)
+                (p_rho2.par_iter_mut(), omega.par_iter())
+                    .into_par_iter()
+                    .with_min_len(MIN_LEN)
+                    .for_each(|(x, &o)| *x = T::from_f64(x.to_f64() / o.to_f64()));
             });
         }
         if self.config.needs_flow() {
-            self.strength.resize(n, zero);
-            let switch = Switch::of(&self.config, dt);
-            let (out, strength) = (&self.density_out, &mut self.strength);
-            in_pool(&self.pool, || {
-                (
-                    strength.par_iter_mut(),
-                    p.alpha.par_iter_mut(),
-                    p.div_v.par_iter_mut(),
-                )
-                    .into_par_iter()
-                    .enumerate()
-                    .with_min_len(MIN_LEN)
-                    .for_each(|(i, (s, alpha, div_prev))| {
-                        let rho = p.rho[i].to_f64();
-                        let div = -out[3][i].to_f64() / rho;
-                        let curl = (4..out.len())
-                            .map(|k| out[k][i].to_f64().powi(2))
-                            .sum::<f64>()
-                            .sqrt()
-                            / rho;
-                        let flow = Flow {
-                            div,
-                            div_prev: div_prev.to_f64(),
-                            curl,
-                            c: p.sound_speed[i].to_f64(),
-                            h: p.h[i].to_f64(),
-                        };
-                        let (a, f) = switch.apply(alpha.to_f64(), &flow);
-                        if switch.alpha_min.is_some() {
-                            *alpha = T::from_f64(a);
-                        }
-                        *div_prev = T::from_f64(div);
-                        *s = T::from_f64(a * f);
-                    });
-            });
+            self.update_strength(dt);
         }
-        self.swap_force_outputs();
+        if !self.partial {
+            self.swap_force_outputs();
+        }
         let p = &self.particles;
         let cfg = &self.config;
         let scheme = Scheme {
             signal_velocity: cfg.viscosity == ViscosityForm::SignalVelocity,
-            strength: cfg.needs_flow().then_some(&self.strength[..]),
+            strength: cfg.needs_flow().then_some(&p.strength[..]),
             grad_h: cfg.grad_h,
             conduction: (cfg.conduction > 0.0)
                 .then(|| (T::from_f64(cfg.conduction), &p.u_pred[..])),
@@ -591,24 +951,50 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             .with_derived(&self.h_inv, &self.scratch)
             .with_scheme(scheme);
         let geo = Geometry::of(p);
+        // With bins, a gather over the updated particles (each pair of two
+        // of them evaluated from both sides, which gives exactly opposite
+        // forces: the pair formula is symmetric in its operations), or,
+        // where most are updated, the symmetric pass into scratch outputs.
+        let everybody = !self.partial || 2 * self.updating.len() > p.len();
+        if !everybody {
+            let start = Instant::now();
+            self.grid.build_full_links();
+            self.stats.time_neighbours += start.elapsed().as_secs_f64();
+        }
         let run = Passes {
             simd: self.config.simd,
             pool: &self.pool,
             grid: &self.grid,
         };
-        let (engine, out) = (&mut self.engine, &mut self.force_out);
-        match cfg.kernel {
-            KernelKind::CubicSpline => run.symmetric(engine, geo, &force, out),
-            KernelKind::WendlandC2 => {
-                run.symmetric(engine, geo, &force.with_kernel::<WendlandC2>(), out)
-            }
-            KernelKind::WendlandC4 => {
-                run.symmetric(engine, geo, &force.with_kernel::<WendlandC4>(), out)
-            }
+        let (engine, out, list) = (&mut self.engine, &mut self.force_out, &self.updating);
+        macro_rules! with_kernel {
+            ($force:expr) => {{
+                let force = $force;
+                run.pass(engine, geo, &force, everybody, list, out)
+            }};
         }
-        // The outputs were written into the particles' own buffers, lent
-        // to the pass (no second copy of them is kept).
-        self.swap_force_outputs();
+        match cfg.kernel {
+            KernelKind::CubicSpline => with_kernel!(force),
+            KernelKind::WendlandC2 => with_kernel!(force.with_kernel::<WendlandC2>()),
+            KernelKind::WendlandC4 => with_kernel!(force.with_kernel::<WendlandC4>()),
+        }
+        if self.partial {
+            // Only the updated particles take their new values.
+            let (p, out) = (&mut self.particles, &self.force_out);
+            for &i in &self.updating {
+                let i = i as usize;
+                for k in 0..D {
+                    p.acc[k][i] = out[k][i];
+                }
+                p.du_dt[i] = out[D][i];
+                p.drho_dt[i] = out[D + 1][i];
+                p.v_sig[i] = out[D + 2][i];
+            }
+        } else {
+            // The outputs were written into the particles' own buffers, lent
+            // to the pass (no second copy of them is kept).
+            self.swap_force_outputs();
+        }
         if !self.config.eos.evolves_energy() {
             self.particles
                 .du_dt
@@ -618,6 +1004,81 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         debug_assert_eq!(<ForceSums<T, D> as Accum<T>>::LEN, D + 3);
         self.stats.time_force = start.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// Omega = 1 + h/(d rho) d rho/dh of the updated particles (floored at
+    /// 0.2), from the density pass.
+    fn update_omega(&mut self) {
+        let inv_d = 1.0 / D as f64;
+        let (p, drho_dh) = (&mut self.particles, &self.density_out[1]);
+        let omega = |i: usize| {
+            let o = 1.0 + inv_d * p.h[i].to_f64() * drho_dh[i].to_f64() / p.rho[i].to_f64();
+            T::from_f64(o.max(0.2))
+        };
+        if self.partial {
+            for &i in &self.updating {
+                p.omega[i as usize] = omega(i as usize);
+            }
+        } else {
+            let values: Vec<T> = in_pool(&self.pool, || {
+                (0..p.len())
+                    .into_par_iter()
+                    .with_min_len(MIN_LEN)
+                    .map(omega)
+                    .collect()
+            });
+            p.omega = values;
+        }
+    }
+
+    /// The viscosity switches of the updated particles: their alpha (the
+    /// time-dependent viscosity, advanced over their step: `dt`, or with
+    /// bins the step that ends now), div v and strength.
+    fn update_strength(&mut self, dt: f64) {
+        let switch = Switch::of(&self.config, dt);
+        let (p, out) = (&self.particles, &self.density_out);
+        let block = self.block;
+        let list = &self.updating;
+        in_pool(&self.pool, || {
+            list.par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|&i| {
+                    let i = i as usize;
+                    let rho = p.rho[i].to_f64();
+                    let div = -out[3][i].to_f64() / rho;
+                    let curl = (4..out.len())
+                        .map(|k| out[k][i].to_f64().powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                        / rho;
+                    let flow = Flow {
+                        div,
+                        div_prev: p.div_v[i].to_f64(),
+                        curl,
+                        c: p.sound_speed[i].to_f64(),
+                        h: p.h[i].to_f64(),
+                    };
+                    let step = match block {
+                        Some(b) => (p.step_end[i] - p.step_begin[i]) as f64 * b.tick_len(),
+                        None => switch.dt,
+                    };
+                    let (a, f) = switch.apply(p.alpha[i].to_f64(), &flow, step);
+                    let alpha = if switch.alpha_min.is_some() {
+                        T::from_f64(a)
+                    } else {
+                        p.alpha[i]
+                    };
+                    (alpha, T::from_f64(div), T::from_f64(a * f))
+                })
+                .collect_into_vec(&mut self.switched)
+        });
+        let p = &mut self.particles;
+        for (&i, &(alpha, div, strength)) in self.updating.iter().zip(&self.switched) {
+            let i = i as usize;
+            p.alpha[i] = alpha;
+            p.div_v[i] = div;
+            p.strength[i] = strength;
+        }
     }
 
     /// Lends the particles' acceleration, du/dt, d rho/dt and v_sig
@@ -786,19 +1247,23 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let n = self.particles.len();
         let mut regrids = 0;
         self.rebuild_grid()?;
+        self.select_updating();
+        let partial = self.partial;
         // The config is public: a switch turned on since the last step
         // needs the flow slots.
         let slots = density_slots::<D>(&self.config);
         self.density_out.resize_with(slots, Vec::new);
         // rho is computed in the particles' own buffer, lent to the passes.
         std::mem::swap(&mut self.particles.rho, &mut self.density_out[0]);
-        self.density_pass(true);
         self.active.clear();
-        self.active.extend(0..n as u32);
+        self.active.extend_from_slice(&self.updating);
+        // Only the updated particles are written: a symmetric pass would
+        // write the others' sums too.
+        self.density_pass(!partial);
         // Bracket of the root per active particle (aligned with `active`).
         let open = (T::splat(Default::default()), T::from_f64(f64::INFINITY));
         self.bracket.clear();
-        self.bracket.resize(n, open);
+        self.bracket.resize(self.active.len(), open);
         let mut iterations = 0;
         loop {
             // Newton step for every active particle (in parallel, each
@@ -891,17 +1356,35 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
             // A symmetric pass visits each pair once, a gather twice: when
             // most particles are still iterating, redo everybody.
-            self.density_pass(2 * self.active.len() > n);
+            self.density_pass(!partial && 2 * self.active.len() > n);
         }
         self.stats.h_iterations += iterations;
         self.stats.regrids = regrids;
         // rho was computed in the particles' own buffer, lent to the pass.
         let p = &mut self.particles;
         std::mem::swap(&mut p.rho, &mut self.density_out[0]);
-        let count: f64 = self.density_out[2].iter().map(|x| x.to_f64()).sum();
-        self.stats.mean_neighbours = count / n as f64;
+        let count = &self.density_out[2];
+        let total: f64 = self.updating.iter().map(|&i| count[i as usize].to_f64()).sum();
+        self.stats.mean_neighbours = total / self.updating.len().max(1) as f64;
         debug_assert_eq!(<DensitySums<T> as Accum<T>>::LEN, 3);
         Ok(())
+    }
+
+    /// The particles this step updates: with bins those whose step ends at
+    /// the block's tick, otherwise all (after the sort: in its order).
+    fn select_updating(&mut self) {
+        let n = self.particles.len();
+        self.updating.clear();
+        match self.block {
+            Some(b) => {
+                let end = &self.particles.step_end;
+                self.updating
+                    .extend((0..n as u32).filter(|&i| end[i as usize] == b.tick));
+            }
+            None => self.updating.extend(0..n as u32),
+        }
+        self.partial = self.updating.len() < n;
+        self.stats.active = self.updating.len();
     }
 
     /// After a failed iteration: every still-iterating particle goes back to
@@ -932,7 +1415,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let h = (self.config.neighbours * p.mass[i].to_f64() / (vd * rho)).powf(1.0 / D as f64);
             p.h[i] = T::from_f64(h);
         }
-        self.rebuild_grid()
+        self.rebuild_grid()?;
+        self.select_updating();
+        Ok(())
     }
 
     /// The seed's interpolation of `field` (one value per particle, current
@@ -1008,7 +1493,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             newton: Vec::new(),
             h_sample: Vec::new(),
             h_inv: Vec::new(),
-            strength: Vec::new(),
+            updating: Vec::new(),
+            partial: false,
+            span: Vec::new(),
+            wake: Vec::new(),
+            new_steps: Vec::new(),
+            switched: Vec::new(),
+            updates: 0,
+            block: None,
         }
     }
 }
@@ -1119,7 +1611,7 @@ impl Switch {
     /// (stable for any dt). Cullen and Dehnen: alpha = max(alpha_loc, the
     /// old alpha relaxed towards alpha_loc over tau) with alpha_loc =
     /// alpha_max h^2 A / (h^2 A + c^2), A = f max(0, -d(div v)/dt).
-    fn apply(&self, alpha: f64, flow: &Flow) -> (f64, f64) {
+    fn apply(&self, alpha: f64, flow: &Flow, dt: f64) -> (f64, f64) {
         let c_over_h = flow.c / flow.h;
         let f = if self.balsara {
             let denom = flow.div.abs() + flow.curl + 1e-4 * c_over_h;
@@ -1135,7 +1627,6 @@ impl Switch {
             return (self.alpha_max, f);
         };
         let rate = ALPHA_DECAY * c_over_h;
-        let dt = self.dt;
         let a = match self.source {
             AlphaSource::Compression => {
                 let source = f * (-flow.div).max(0.0);
@@ -1164,6 +1655,39 @@ impl Switch {
         };
         (a.clamp(alpha_min, self.alpha_max), f)
     }
+}
+
+/// One particle's step: cfl h / v_sig, and no more than 0.25 u/|du/dt|
+/// where u falls.
+fn particle_dt<T: Real, const D: usize>(p: &Particles<T, D>, i: usize, cfl: f64, evolves: bool) -> f64 {
+    let mut dt = f64::INFINITY;
+    let v = p.v_sig[i].to_f64();
+    if v > 0.0 {
+        dt = dt.min(cfl * p.h[i].to_f64() / v);
+    }
+    let du = p.du_dt[i].to_f64();
+    if du < 0.0 && evolves {
+        dt = dt.min(0.25 * p.u[i].to_f64() / -du);
+    }
+    dt
+}
+
+/// How a step advances.
+#[derive(Clone, Copy)]
+enum Advance {
+    /// Everybody by `dt`.
+    Global { dt: f64 },
+    /// To the next end of a particle's step, within a block ending by `t_max`.
+    Bins { t_max: f64 },
+}
+
+/// Which half kick of a step.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kick {
+    /// At the end of the step, with its new forces.
+    Close,
+    /// At the start of the next step.
+    Open,
 }
 
 /// The density pass's outputs: rho, d rho/dh and the count, plus div v

@@ -1,0 +1,243 @@
+//! Individual time steps in power-of-two bins.
+//!
+//! Time runs in blocks. A block starts where every particle is
+//! synchronised (the start of the run, or the end of the previous block)
+//! and is [`TICKS`] ticks long; every particle's step is a power-of-two
+//! number of ticks, so a block of length L holds steps of L, L/2, L/4, ...
+//! A particle's step begins at a multiple of its length (a step may only
+//! grow where the hierarchy allows it, [`longest_from`]), so at the end of
+//! the block every particle has finished its last step and the block ends
+//! synchronised again.
+//!
+//! The integrator with bins is kick-drift-kick (docs/ARCHITECTURE.md): at
+//! the start of a particle's step v and u get half a kick with the
+//! acceleration and du/dt of that instant, every particle drifts with that
+//! half-kicked v through its step, and at the end of its step the new
+//! forces give the closing half kick. Between, its v and u at the current
+//! time are predicted (`vel_pred`, `u_pred`) for its neighbours' forces.
+//!
+//! The limiter (Saitoh and Makino 2009): at the end of its step a particle
+//! takes no step longer than `ratio` times the shortest step among its
+//! neighbours, and a neighbour in the middle of a step longer than `ratio`
+//! times the new one is woken up: its step is cut to end at the next
+//! update, with the half kick it received for the part it will not run
+//! taken back (Durier and Dalla Vecchia 2012), so energy is not lost.
+
+use crate::domain::Domain;
+use crate::grid::{CellGrid, Link};
+use crate::real::Real;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Ticks in a block: steps down to 2^-40 of the block.
+pub const TICKS: u64 = 1 << 40;
+
+/// The block of time the bins are counted in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Block {
+    /// Time at the start of the block.
+    pub start: f64,
+    /// Length of the block (the longest possible step).
+    pub len: f64,
+    /// The current tick (0..=TICKS): the time is `start + tick * len / TICKS`.
+    pub tick: u64,
+}
+
+impl Block {
+    /// Seconds (in the caller's unit) per tick.
+    pub fn tick_len(&self) -> f64 {
+        self.len / TICKS as f64
+    }
+
+    /// The time at `tick`; exactly `start + len` at the end.
+    pub fn time_at(&self, tick: u64) -> f64 {
+        if tick == TICKS {
+            self.start + self.len
+        } else {
+            self.start + tick as f64 * self.tick_len()
+        }
+    }
+}
+
+/// The longest power-of-two step (in ticks of a block `len` long) not
+/// longer than `dt`; None when `dt` is shorter than one tick.
+pub fn ticks_for(len: f64, dt: f64) -> Option<u64> {
+    if !(dt > 0.0) {
+        return None;
+    }
+    let mut s = TICKS;
+    let tick = len / TICKS as f64;
+    while s as f64 * tick > dt {
+        if s == 1 {
+            return None;
+        }
+        s >>= 1;
+    }
+    Some(s)
+}
+
+/// The longest step that may begin at `tick`: the largest power of two
+/// dividing it (the whole block at tick 0).
+pub fn longest_from(tick: u64) -> u64 {
+    if tick == 0 {
+        TICKS
+    } else {
+        1 << tick.trailing_zeros()
+    }
+}
+
+/// The limiter's power-of-two cap `ratio * step` (rounded down to a power
+/// of two, at least `step`).
+pub fn ratio_cap(step: u64, ratio: f64) -> u64 {
+    let factor = (ratio.floor() as u64).max(2);
+    let pow = 1u64 << (63 - factor.leading_zeros());
+    step.saturating_mul(pow).min(TICKS)
+}
+
+/// The limiter over the particles of `list` (whose steps end now): each
+/// takes no step longer than `ratio` times the shortest step among its
+/// neighbours (`span` holds every particle's step length, the listed ones'
+/// candidates included), written into `steps` (aligned with `list`); and
+/// `wake[j]` is set for every particle j outside the list whose step is
+/// longer than `ratio` times a listed neighbour's new one. Neighbours are
+/// the pairs within the larger support radius (the passes' criterion).
+/// Needs the grid's full links. The result does not depend on the split.
+#[allow(clippy::too_many_arguments)]
+pub fn limit<T: Real, const D: usize>(
+    grid: &CellGrid<T, D>,
+    pos: &[Vec<T>; D],
+    h: &[T],
+    list: &[u32],
+    span: &[u64],
+    ratio: f64,
+    steps: &mut Vec<u64>,
+    wake: &[AtomicBool],
+    is_listed: impl Fn(usize) -> bool + Sync,
+) {
+    assert!(grid.has_full_links(), "limiter without the grid's full links");
+    list.par_iter()
+        .with_min_len(256)
+        .map(|&a| {
+            let a = a as usize;
+            let mut shortest = u64::MAX;
+            each_neighbour(grid, pos, h, a, |b| shortest = shortest.min(span[b]));
+            let step = span[a].min(ratio_cap(shortest, ratio));
+            let cap = ratio_cap(step, ratio);
+            each_neighbour(grid, pos, h, a, |b| {
+                if span[b] > cap && !is_listed(b) {
+                    wake[b].store(true, Ordering::Relaxed);
+                }
+            });
+            step
+        })
+        .collect_into_vec(steps);
+}
+
+/// Calls `f(b)` for every b within max(h_a, h_b) of a (a itself included).
+fn each_neighbour<T: Real, const D: usize>(
+    grid: &CellGrid<T, D>,
+    pos: &[Vec<T>; D],
+    h: &[T],
+    a: usize,
+    mut f: impl FnMut(usize),
+) {
+    let xa: [T; D] = std::array::from_fn(|k| pos[k][a]);
+    let ha = h[a];
+    let cell = grid.cell_of[a] as usize;
+    let p = grid.occupied_pos[cell] as usize;
+    let own = Link {
+        cell: cell as u32,
+        image: 0,
+    };
+    for l in std::iter::once(&own).chain(grid.full(p)) {
+        let shift = grid.shift(l.image);
+        for b in grid.range(l.cell as usize) {
+            let mut r2 = T::splat(Default::default());
+            for k in 0..D {
+                let d = xa[k] - (pos[k][b] + shift[k]);
+                r2 += d * d;
+            }
+            let hm = ha.max(h[b]);
+            if r2 < hm * hm {
+                f(b);
+            }
+        }
+    }
+}
+
+/// Drifts every particle from tick `from` to `to` of `block`: positions
+/// with the half-kicked velocity, and the predicted v and u at `to`
+/// (v_pred = v + a (t - t_mid), t_mid the middle of the particle's step,
+/// which is the velocity at the step's start plus a (t - t_begin)).
+#[allow(clippy::too_many_arguments)]
+pub fn drift<T: Real, const D: usize>(
+    block: &Block,
+    from: u64,
+    to: u64,
+    domain: &Domain<T, D>,
+    pos: &mut [Vec<T>; D],
+    vel: &[Vec<T>; D],
+    acc: &[Vec<T>; D],
+    vel_pred: &mut [Vec<T>; D],
+    u: &[T],
+    du_dt: &[T],
+    u_pred: &mut [T],
+    begin: &[u64],
+    end: &[u64],
+) {
+    const MIN_LEN: usize = 4096;
+    let tick = block.tick_len();
+    let dt = T::from_f64((to - from) as f64 * tick);
+    let since_mid = |i: usize| {
+        let mid = 0.5 * (begin[i] as f64 + end[i] as f64);
+        T::from_f64((to as f64 - mid) * tick)
+    };
+    for k in 0..D {
+        (pos[k].par_iter_mut(), vel_pred[k].par_iter_mut())
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(i, (x, vp))| {
+                *x = domain.wrap(k, *x + vel[k][i] * dt);
+                *vp = vel[k][i] + acc[k][i] * since_mid(i);
+            });
+    }
+    u_pred
+        .par_iter_mut()
+        .enumerate()
+        .with_min_len(MIN_LEN)
+        .for_each(|(i, up)| *up = u[i] + du_dt[i] * since_mid(i));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_are_powers_of_two_not_longer_than_asked() {
+        assert_eq!(ticks_for(1.0, 2.0), Some(TICKS));
+        assert_eq!(ticks_for(1.0, 1.0), Some(TICKS));
+        assert_eq!(ticks_for(1.0, 0.99), Some(TICKS / 2));
+        assert_eq!(ticks_for(1.0, 0.26), Some(TICKS / 4));
+        assert_eq!(ticks_for(1.0, 0.25), Some(TICKS / 4));
+        assert_eq!(ticks_for(1.0, 1e-30), None);
+        assert_eq!(ticks_for(1.0, 0.0), None);
+    }
+
+    #[test]
+    fn steps_grow_only_where_aligned() {
+        assert_eq!(longest_from(0), TICKS);
+        assert_eq!(longest_from(TICKS / 2), TICKS / 2);
+        assert_eq!(longest_from(12), 4);
+        assert_eq!(longest_from(7), 1);
+    }
+
+    #[test]
+    fn ratio_cap_is_a_power_of_two() {
+        assert_eq!(ratio_cap(8, 4.0), 32);
+        assert_eq!(ratio_cap(8, 5.5), 32);
+        assert_eq!(ratio_cap(8, 8.0), 64);
+        assert_eq!(ratio_cap(TICKS / 2, 4.0), TICKS);
+        assert_eq!(ratio_cap(u64::MAX, 4.0), TICKS);
+    }
+}
