@@ -10,6 +10,11 @@ fn main() {
     let mut cfg = Config::new(2, 5.0 / 3.0);
     if bins { cfg.timestep = TimeStepping::Bins; }
     if !limiter { cfg.max_step_ratio = None; }
+    if let Ok(r) = std::env::var("RATIO") { cfg.max_step_ratio = Some(r.parse().unwrap()); }
+    if std::env::var("SEED").is_ok() { cfg.use_seed_scheme(); }
+    if std::env::var("NOGRADH").is_ok() { cfg.grad_h = false; }
+    if std::env::var("NOCOND").is_ok() { cfg.conduction = 0.0; }
+    if let Ok(r) = std::env::var("CFL") { cfg.cfl = r.parse().unwrap(); }
     let wall = std::time::Instant::now();
     let mut sim = Simulation::new(s.particles, s.domain, cfg).unwrap();
     let d0 = sim.diagnostics();

@@ -446,7 +446,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         block.tick = next;
         self.block = Some(block);
         self.time = block.time_at(next);
-        self.guess_h_of_active(&block);
         self.calc_forces(0.0)?;
         self.kick_active(&block, Kick::Close)?;
         self.steps += 1;
@@ -671,40 +670,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let p = &mut self.particles;
         let domain = &self.domain;
         in_pool(&self.pool, || {
-            timebins::drift(
-                block,
-                from,
-                to,
-                domain,
-                &mut p.pos,
-                &p.vel,
-                &p.acc,
-                &mut p.vel_pred,
-                &p.u,
-                &p.du_dt,
-                &mut p.u_pred,
-                &p.step_begin,
-                &p.step_end,
-            )
+            timebins::drift(block, from, to, domain, p)
         });
-    }
-
-    /// First guess of h for the particles whose step ends at the block's
-    /// tick, from the continuity equation over their step (as `drift1`).
-    fn guess_h_of_active(&mut self, block: &Block) {
-        let p = &mut self.particles;
-        let (lo, hi) = (T::from_f64(0.8), T::from_f64(1.25));
-        let one = T::from_f64(1.0);
-        let d = T::from_f64(D as f64);
-        let tick = block.tick_len();
-        for i in 0..p.len() {
-            if p.step_end[i] != block.tick {
-                continue;
-            }
-            let full = T::from_f64((p.step_end[i] - p.step_begin[i]) as f64 * tick);
-            let f = one - full * p.drho_dt[i] / (d * p.rho[i]);
-            p.h[i] *= f.max(lo).min(hi);
-        }
     }
 
     /// The half kicks of the updated particles: closing their step (with

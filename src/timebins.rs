@@ -25,6 +25,7 @@
 
 use crate::domain::Domain;
 use crate::grid::{CellGrid, Link};
+use crate::particles::Particles;
 use crate::real::Real;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -168,25 +169,47 @@ fn each_neighbour<T: Real, const D: usize>(
 /// Drifts every particle from tick `from` to `to` of `block`: positions
 /// with the half-kicked velocity, and the predicted v and u at `to`
 /// (v_pred = v + a (t - t_mid), t_mid the middle of the particle's step,
-/// which is the velocity at the step's start plus a (t - t_begin)).
+/// which is the velocity at the step's start plus a (t - t_begin)); rho
+/// and h follow the continuity equation, rho ~ exp(int d rho/dt / rho),
+/// h ~ rho^(-1/d), so that a particle between its steps shows its
+/// neighbours its density now (and a particle whose step ends starts the
+/// h iteration close to its root).
 #[allow(clippy::too_many_arguments)]
 pub fn drift<T: Real, const D: usize>(
     block: &Block,
     from: u64,
     to: u64,
     domain: &Domain<T, D>,
-    pos: &mut [Vec<T>; D],
-    vel: &[Vec<T>; D],
-    acc: &[Vec<T>; D],
-    vel_pred: &mut [Vec<T>; D],
-    u: &[T],
-    du_dt: &[T],
-    u_pred: &mut [T],
-    begin: &[u64],
-    end: &[u64],
+    p: &mut Particles<T, D>,
 ) {
     const MIN_LEN: usize = 4096;
+    let Particles {
+        pos,
+        vel,
+        acc,
+        vel_pred,
+        u,
+        du_dt,
+        u_pred,
+        step_begin: begin,
+        step_end: end,
+        rho,
+        h,
+        drho_dt,
+        ..
+    } = p;
     let tick = block.tick_len();
+    let dt_f = (to - from) as f64 * tick;
+    (rho.par_iter_mut(), h.par_iter_mut(), drho_dt.par_iter())
+        .into_par_iter()
+        .with_min_len(MIN_LEN)
+        .for_each(|(rho, h, &drho)| {
+            // Per dimension, clamped as the global step's first guess of h.
+            let w = (dt_f * drho.to_f64() / (D as f64 * rho.to_f64())).clamp(-0.2, 0.2);
+            *rho = T::from_f64(rho.to_f64() * (D as f64 * w).exp());
+            *h = T::from_f64(h.to_f64() * (-w).exp());
+        });
+    let (vel, acc, u, du_dt, begin, end) = (&*vel, &*acc, &*u, &*du_dt, &*begin, &*end);
     let dt = T::from_f64((to - from) as f64 * tick);
     let since_mid = |i: usize| {
         let mid = 0.5 * (begin[i] as f64 + end[i] as f64);
