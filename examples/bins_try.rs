@@ -5,7 +5,7 @@ fn main() {
     let n: usize = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(64);
     let bins = args.get(2).map(|s| s == "bins").unwrap_or(true);
     let limiter = args.get(3).map(|s| s != "off").unwrap_or(true);
-    let t_end = 0.05;
+    let t_end: f64 = std::env::var("TEND").map(|s| s.parse().unwrap()).unwrap_or(0.05);
     let s = ic::sedov::<f32, 2>(n, 1.0, 1.0, 5.0 / 3.0).unwrap();
     let mut cfg = Config::new(2, 5.0 / 3.0);
     if bins { cfg.timestep = TimeStepping::Bins; }
@@ -19,7 +19,9 @@ fn main() {
     let mut sim = Simulation::new(s.particles, s.domain, cfg).unwrap();
     let d0 = sim.diagnostics();
     let mut maxbins = 0;
-    sim.run_until(t_end, |s, _| { maxbins = maxbins.max(s.stats.bins); true }).unwrap();
+    let mut ph = [0.0f64; 4];
+    sim.run_until(t_end, |s, _| { maxbins = maxbins.max(s.stats.bins); let st = &s.stats; ph[0] += st.time_neighbours; ph[1] += st.time_density; ph[2] += st.time_force; ph[3] += st.time_other; true }).unwrap();
+    println!("phases: neighbours {:.3} density {:.3} force {:.3} other {:.3}", ph[0], ph[1], ph[2], ph[3]);
     let d = sim.diagnostics();
     let p = &sim.particles;
     // shock radius: density-weighted radius of peak: crude: radius of max rho

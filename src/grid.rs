@@ -101,6 +101,8 @@ pub struct CellGrid<T: Real, const D: usize> {
     pairs: Vec<(u64, u32)>,
     order: Vec<u32>,
     sorted_cells: Vec<u32>,
+    /// The support `plan` was asked for (0 before the first plan).
+    requested: f64,
 }
 
 impl<T: Real, const D: usize> CellGrid<T, D> {
@@ -133,6 +135,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             pairs: Vec::new(),
             order: Vec::new(),
             sorted_cells: Vec::new(),
+            requested: 0.0,
         }
     }
 
@@ -141,6 +144,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// open axes cover the particles' bounding box. Errors if the support
     /// exceeds half a periodic box.
     pub fn plan(&mut self, domain: &Domain<T, D>, pos: &[Vec<T>; D], support: T) -> Result<()> {
+        self.requested = 0.0;
         let n = pos[0].len();
         let k = self.reach as f64;
         let s = support.to_f64();
@@ -222,7 +226,45 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             .map(|a| self.cell_size[a].to_f64())
             .fold(f64::INFINITY, f64::min);
         self.support = T::from_f64(min_cell * k);
+        self.requested = s;
         Ok(())
+    }
+
+    /// Whether the cells of the last `plan` still serve: planned for this
+    /// box and particle count, for a support within a band around
+    /// `support` (cells a little too large or small cost some speed, never
+    /// a pair), and holding every particle on the open axes. Keeping them
+    /// keeps the order and the links of particles that stay in their cell.
+    pub fn serves(&self, domain: &Domain<T, D>, pos: &[Vec<T>; D], support: T) -> bool {
+        let s = support.to_f64();
+        if !(self.requested > 0.0 && s >= 0.9 * self.requested && s <= 1.25 * self.requested)
+            || self.cell_of.len() != pos[0].len()
+        {
+            return false;
+        }
+        (0..D).all(|a| {
+            if domain.periodic[a] != self.periodic[a] {
+                return false;
+            }
+            if domain.periodic[a] {
+                return domain.length(a) == self.box_len[a];
+            }
+            let lo = self.origin[a];
+            let hi = T::from_f64(
+                self.origin[a].to_f64() + self.dims[a] as f64 * self.cell_size[a].to_f64(),
+            );
+            pos[a].par_iter().with_min_len(4096).all(|&x| x >= lo && x < hi)
+        })
+    }
+
+    /// Whether every h is below its cell's reach: the links serve them all.
+    pub fn reaches(&self, h: &[T]) -> bool {
+        self.cell_of.len() == h.len()
+            && self.cell_reach.len() == self.cell_start.len()
+            && h.par_iter()
+                .zip(self.cell_of.par_iter())
+                .with_min_len(4096)
+                .all(|(&h, &c)| h < self.cell_reach[c as usize])
     }
 
     /// Integer cell coordinates of a position (clamped into the grid).
@@ -514,12 +556,15 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     }
 
     /// Sorts the particles into Morton order of their cells (one gather per
-    /// field) and records every cell's range. Call after `plan`.
-    pub fn sort_and_fill(&mut self, p: &mut Particles<T, D>, scratch: &mut Vec<T>) {
+    /// field) and records every cell's range. Call after `plan`. Returns
+    /// whether any particle changed its cell or its place.
+    pub fn sort_and_fill(&mut self, p: &mut Particles<T, D>, scratch: &mut Vec<T>) -> bool {
         // Keys and cells of every particle, in parallel (element-wise, so
         // the same for any thread count; runs in the caller's rayon pool).
         let n = p.len();
         let mut keys = std::mem::take(&mut self.keys);
+        // The cells before, to tell whether anything moved.
+        std::mem::swap(&mut self.cell_of, &mut self.sorted_cells);
         let mut cells = std::mem::take(&mut self.cell_of);
         let grid = &*self;
         (0..n)
@@ -534,8 +579,11 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         self.cell_of = cells;
         if self.keys.par_windows(2).all(|w| w[0] <= w[1]) {
             // Already in order (a gas that did not move across cells).
-            self.fill_ranges();
-            return;
+            let moved = self.cell_of != self.sorted_cells;
+            if moved {
+                self.fill_ranges();
+            }
+            return moved;
         }
         if self.keys.par_iter().all(|&k| k < 1 << 32) {
             // Key and index in one u64: sorts the same as (key, index)
@@ -562,6 +610,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             .collect_into_vec(&mut self.sorted_cells);
         std::mem::swap(&mut self.cell_of, &mut self.sorted_cells);
         self.fill_ranges();
+        true
     }
 
     /// Cell ranges from `cell_of` (particles already sorted by cell).

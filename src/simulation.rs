@@ -133,6 +133,8 @@ pub struct Simulation<T: Real, const D: usize> {
     partial: bool,
     /// Per particle, its step length (the limiter's input).
     span: Vec<u64>,
+    /// Per cell, the (shortest, longest) span of its particles.
+    cell_span: Vec<(u64, u64)>,
     /// Per particle, whether the limiter woke it up.
     wake: Vec<AtomicBool>,
     /// Per updated particle, its next step (the limiter's output).
@@ -566,10 +568,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let start = Instant::now();
         self.grid.build_full_links();
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
+        timebins::cell_spans(&self.grid, &self.span, &mut self.cell_span);
         let p = &self.particles;
-        let (grid, span, list, steps, wake) = (
+        let (grid, span, cell_span, list, steps, wake) = (
             &self.grid,
             &self.span,
+            &self.cell_span,
             &self.updating,
             &mut self.new_steps,
             &self.wake,
@@ -579,7 +583,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             None => true,
         };
         in_pool(&self.pool, || {
-            timebins::limit(grid, &p.pos, &p.h, list, span, ratio, steps, wake, listed)
+            timebins::limit(
+                grid, &p.pos, &p.h, list, span, cell_span, ratio, steps, wake, listed,
+            )
         });
     }
 
@@ -1162,15 +1168,21 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     fn rebuild_grid(&mut self) -> Result<()> {
         let start = Instant::now();
         let typical = self.check_h()?;
-        self.grid.plan(
-            &self.domain,
-            &self.particles.pos,
-            T::from_f64(typical * CELL_MARGIN),
-        )?;
+        let support = T::from_f64(typical * CELL_MARGIN);
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
+        let (domain, pos) = (&self.domain, &particles.pos);
+        let keep = in_pool(&self.pool, || grid.serves(domain, pos, support));
+        if !keep {
+            grid.plan(domain, pos, support)?;
+        }
         in_pool(&self.pool, || {
-            grid.sort_and_fill(particles, scratch);
-            grid.link(&particles.h, REACH_MARGIN);
+            let moved = grid.sort_and_fill(particles, scratch);
+            // Cells, order and links stay where nobody changed cell and
+            // every h is within its cell's reach (a quiet region, or the
+            // inactive particles of a step with bins).
+            if !keep || moved || !grid.reaches(&particles.h) {
+                grid.link(&particles.h, REACH_MARGIN);
+            }
         });
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
         Ok(())
@@ -1463,6 +1475,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             updating: Vec::new(),
             partial: false,
             span: Vec::new(),
+            cell_span: Vec::new(),
             wake: Vec::new(),
             new_steps: Vec::new(),
             switched: Vec::new(),

@@ -102,6 +102,8 @@ pub fn ratio_cap(step: u64, ratio: f64) -> u64 {
 /// `wake[j]` is set for every particle j outside the list whose step is
 /// longer than `ratio` times a listed neighbour's new one. Neighbours are
 /// the pairs within the larger support radius (the passes' criterion).
+/// `cell_span[c]` is the (shortest, longest) span in cell c: cells that
+/// cannot change the answer are skipped without looking at their particles.
 /// Needs the grid's full links. The result does not depend on the split.
 #[allow(clippy::too_many_arguments)]
 pub fn limit<T: Real, const D: usize>(
@@ -110,6 +112,7 @@ pub fn limit<T: Real, const D: usize>(
     h: &[T],
     list: &[u32],
     span: &[u64],
+    cell_span: &[(u64, u64)],
     ratio: f64,
     steps: &mut Vec<u64>,
     wake: &[AtomicBool],
@@ -120,26 +123,58 @@ pub fn limit<T: Real, const D: usize>(
         .with_min_len(256)
         .map(|&a| {
             let a = a as usize;
-            let mut shortest = u64::MAX;
-            each_neighbour(grid, pos, h, a, |b| shortest = shortest.min(span[b]));
-            let step = span[a].min(ratio_cap(shortest, ratio));
+            let shortest = std::cell::Cell::new(span[a]);
+            each_neighbour(
+                grid,
+                pos,
+                h,
+                a,
+                |c| cell_span[c].0 < shortest.get(),
+                |b| shortest.set(shortest.get().min(span[b])),
+            );
+            let step = span[a].min(ratio_cap(shortest.get(), ratio));
             let cap = ratio_cap(step, ratio);
-            each_neighbour(grid, pos, h, a, |b| {
-                if span[b] > cap && !is_listed(b) {
-                    wake[b].store(true, Ordering::Relaxed);
-                }
-            });
+            each_neighbour(
+                grid,
+                pos,
+                h,
+                a,
+                |c| cell_span[c].1 > cap,
+                |b| {
+                    if span[b] > cap && !is_listed(b) {
+                        wake[b].store(true, Ordering::Relaxed);
+                    }
+                },
+            );
             step
         })
         .collect_into_vec(steps);
 }
 
-/// Calls `f(b)` for every b within max(h_a, h_b) of a (a itself included).
+/// The (shortest, longest) span of each cell of `grid` (indexed by cell).
+pub fn cell_spans<T: Real, const D: usize>(
+    grid: &CellGrid<T, D>,
+    span: &[u64],
+    out: &mut Vec<(u64, u64)>,
+) {
+    out.clear();
+    out.resize(grid.cell_start.len(), (u64::MAX, 0));
+    for &c in &grid.occupied {
+        let r = grid.range(c as usize);
+        out[c as usize] = span[r]
+            .iter()
+            .fold((u64::MAX, 0), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+    }
+}
+
+/// Calls `f(b)` for every b within max(h_a, h_b) of a (a itself included),
+/// in the cells c (a's own and those linked to it) where `visit(c)`.
 fn each_neighbour<T: Real, const D: usize>(
     grid: &CellGrid<T, D>,
     pos: &[Vec<T>; D],
     h: &[T],
     a: usize,
+    visit: impl Fn(usize) -> bool,
     mut f: impl FnMut(usize),
 ) {
     let xa: [T; D] = std::array::from_fn(|k| pos[k][a]);
@@ -151,6 +186,9 @@ fn each_neighbour<T: Real, const D: usize>(
         image: 0,
     };
     for l in std::iter::once(&own).chain(grid.full(p)) {
+        if !visit(l.cell as usize) {
+            continue;
+        }
         let shift = grid.shift(l.image);
         for b in grid.range(l.cell as usize) {
             let mut r2 = T::splat(Default::default());
@@ -199,15 +237,18 @@ pub fn drift<T: Real, const D: usize>(
         ..
     } = p;
     let tick = block.tick_len();
-    let dt_f = (to - from) as f64 * tick;
+    let dt = T::from_f64((to - from) as f64 * tick);
+    let (one, half, fifth) = (T::from_f64(1.0), T::from_f64(0.5), T::from_f64(0.2));
+    let d = T::from_f64(D as f64);
     (rho.par_iter_mut(), h.par_iter_mut(), drho_dt.par_iter())
         .into_par_iter()
         .with_min_len(MIN_LEN)
         .for_each(|(rho, h, &drho)| {
-            // Per dimension, clamped as the global step's first guess of h.
-            let w = (dt_f * drho.to_f64() / (D as f64 * rho.to_f64())).clamp(-0.2, 0.2);
-            *rho = T::from_f64(rho.to_f64() * (D as f64 * w).exp());
-            *h = T::from_f64(h.to_f64() * (-w).exp());
+            // Per dimension, clamped as the global step's first guess of h;
+            // exp to second order (w is small: the step is a Courant step).
+            let w = (dt * drho / (d * *rho)).max(-fifth).min(fifth);
+            *rho *= one + d * w * (one + half * d * w);
+            *h *= one - w * (one - half * w);
         });
     let (vel, acc, u, du_dt, begin, end) = (&*vel, &*acc, &*u, &*du_dt, &*begin, &*end);
     let dt = T::from_f64((to - from) as f64 * tick);
