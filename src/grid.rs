@@ -253,7 +253,10 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             let hi = T::from_f64(
                 self.origin[a].to_f64() + self.dims[a] as f64 * self.cell_size[a].to_f64(),
             );
-            pos[a].par_iter().with_min_len(4096).all(|&x| x >= lo && x < hi)
+            pos[a]
+                .par_iter()
+                .with_min_len(4096)
+                .all(|&x| x >= lo && x < hi)
         })
     }
 

@@ -63,7 +63,7 @@ impl Block {
 /// The longest power-of-two step (in ticks of a block `len` long) not
 /// longer than `dt`; None when `dt` is shorter than one tick.
 pub fn ticks_for(len: f64, dt: f64) -> Option<u64> {
-    if !(dt > 0.0) {
+    if dt.is_nan() || dt <= 0.0 {
         return None;
     }
     let mut s = TICKS;
@@ -118,7 +118,10 @@ pub fn limit<T: Real, const D: usize>(
     wake: &[AtomicBool],
     is_listed: impl Fn(usize) -> bool + Sync,
 ) {
-    assert!(grid.has_full_links(), "limiter without the grid's full links");
+    assert!(
+        grid.has_full_links(),
+        "limiter without the grid's full links"
+    );
     list.par_iter()
         .with_min_len(256)
         .map(|&a| {

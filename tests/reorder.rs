@@ -35,6 +35,11 @@ fn fields<const D: usize>(p: &mut Particles<f64, D>) -> Vec<(String, &mut Vec<f6
         rho_state,
         alpha,
         div_v,
+        omega,
+        strength,
+        // Integers: checked in `check_sorted` (tagged from the id).
+        step_begin: _,
+        step_end: _,
     } = p;
     let mut f: Vec<(String, &mut Vec<f64>)> = Vec::new();
     for (name, arr) in [
@@ -61,6 +66,8 @@ fn fields<const D: usize>(p: &mut Particles<f64, D>) -> Vec<(String, &mut Vec<f6
         ("rho_state", rho_state),
         ("alpha", alpha),
         ("div_v", div_v),
+        ("omega", omega),
+        ("strength", strength),
     ] {
         f.push((name.to_string(), v));
     }
@@ -81,6 +88,8 @@ fn tagged<const D: usize>(seed: u64, n: usize, lo: [f64; D], hi: [f64; D]) -> Pa
     // Ids the caller chose: not 0..n, to see that they travel with the data.
     p.id = (0..n as u64).map(|i| 7 * i + 3).collect();
     let ids = p.id.clone();
+    p.step_begin = ids.iter().map(|&id| 3 * id).collect();
+    p.step_end = ids.iter().map(|&id| 5 * id + 1).collect();
     for (k, (_, field)) in fields(&mut p).into_iter().enumerate().skip(D) {
         for (i, x) in field.iter_mut().enumerate() {
             *x = tag(k, ids[i]);
@@ -114,6 +123,13 @@ fn check_sorted<const D: usize>(
         .map(|(i, &id)| (id, i))
         .collect();
     let ids = p.id.clone();
+    for (i, &id) in ids.iter().enumerate() {
+        assert_eq!(
+            (p.step_begin[i], p.step_end[i]),
+            (3 * id, 5 * id + 1),
+            "{label}: step_begin/step_end of particle {i} (id {id}) did not travel with it"
+        );
+    }
     let mut original = original.clone();
     let orig_fields = fields(&mut original);
     for (k, (name, field)) in fields(p).into_iter().enumerate() {
