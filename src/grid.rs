@@ -103,7 +103,17 @@ pub struct CellGrid<T: Real, const D: usize> {
     sorted_cells: Vec<u32>,
     /// The support `plan` was asked for (0 before the first plan).
     requested: f64,
+    /// The squared gaps between a cell and its neighbours up to
+    /// `LEVEL_CELLS` cells away, sorted: the reaches at which a cell's
+    /// links change (see `served_reach`).
+    levels: Vec<f64>,
 }
+
+/// Offsets per axis (in cells) covered by the table of link levels.
+const LEVEL_CELLS: i32 = 6;
+
+/// Slack of the links, in cells, for the rounding of positions to cells.
+const SLACK: f64 = 1e-3;
 
 impl<T: Real, const D: usize> CellGrid<T, D> {
     /// An empty grid; `plan` sizes it.
@@ -136,6 +146,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             order: Vec::new(),
             sorted_cells: Vec::new(),
             requested: 0.0,
+            levels: Vec::new(),
         }
     }
 
@@ -227,47 +238,85 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             .fold(f64::INFINITY, f64::min);
         self.support = T::from_f64(min_cell * k);
         self.requested = s;
+        self.levels.clear();
+        let side = (2 * LEVEL_CELLS + 1) as usize;
+        for l in 0..side.pow(D as u32) {
+            let mut rest = l;
+            let off: [i32; D] = std::array::from_fn(|_| {
+                let v = (rest % side) as i32 - LEVEL_CELLS;
+                rest /= side;
+                v
+            });
+            self.levels.push(self.gap2(off));
+        }
+        self.levels.sort_by(f64::total_cmp);
+        self.levels.dedup();
         Ok(())
     }
 
-    /// Whether the cells of the last `plan` still serve: planned for this
-    /// box and particle count, for a support within a band around
-    /// `support` (cells a little too large or small cost some speed, never
-    /// a pair), and holding every particle on the open axes. Keeping them
-    /// keeps the order and the links of particles that stay in their cell.
-    pub fn serves(&self, domain: &Domain<T, D>, pos: &[Vec<T>; D], support: T) -> bool {
-        let s = support.to_f64();
-        if !(self.requested > 0.0 && s >= 0.9 * self.requested && s <= 1.25 * self.requested)
-            || self.cell_of.len() != pos[0].len()
-        {
+    /// Squared distance between the nearest points of a cell and the cell
+    /// at offset `off` (in cells per axis), less the slack.
+    fn gap2(&self, off: [i32; D]) -> f64 {
+        let mut d2 = 0.0;
+        for a in 0..D {
+            let gap = ((off[a].abs() as f64 - 1.0 - SLACK).max(0.0)) * self.cell_size[a].to_f64();
+            d2 += gap * gap;
+        }
+        d2
+    }
+
+    /// The reach a cell gets for a wanted reach `r`: just short of the next
+    /// gap at which its links would change, so the links are the same for
+    /// every r up to it (an h may grow that far without new links), and a
+    /// function of the cells and h alone, not of earlier links.
+    fn served_reach(&self, r: f64, limit: f64) -> f64 {
+        let i = self.levels.partition_point(|&l| l <= r * r);
+        let q = match self.levels.get(i) {
+            Some(&l) => l.sqrt() * (1.0 - 1e-6),
+            None => r,
+        };
+        q.max(r).min(limit)
+    }
+
+    /// Half the shortest periodic box length: no reach goes beyond it.
+    fn reach_limit(&self) -> f64 {
+        let mut limit = f64::INFINITY;
+        for a in 0..D {
+            if self.periodic[a] {
+                limit = limit.min(0.5 * self.box_len[a].to_f64());
+            }
+        }
+        limit
+    }
+
+    /// Whether `link(h, margin)` would give every cell the reach it has:
+    /// then it would give the same links.
+    pub fn same_reach(&self, h: &[T], margin: f64) -> bool {
+        if self.cell_of.len() != h.len() || self.cell_reach.len() != self.cell_start.len() {
             return false;
         }
-        (0..D).all(|a| {
-            if domain.periodic[a] != self.periodic[a] {
-                return false;
-            }
-            if domain.periodic[a] {
-                return domain.length(a) == self.box_len[a];
-            }
-            let lo = self.origin[a];
-            let hi = T::from_f64(
-                self.origin[a].to_f64() + self.dims[a] as f64 * self.cell_size[a].to_f64(),
-            );
-            pos[a]
-                .par_iter()
-                .with_min_len(4096)
-                .all(|&x| x >= lo && x < hi)
+        let limit = self.reach_limit();
+        let z = T::splat(Default::default());
+        self.occupied.par_iter().with_min_len(256).all(|&c| {
+            let hmax = h[self.range(c as usize)]
+                .iter()
+                .fold(z, |m, &x| m.max(x))
+                .to_f64();
+            T::from_f64(self.served_reach(hmax * margin, limit)) == self.cell_reach[c as usize]
         })
     }
 
-    /// Whether every h is below its cell's reach: the links serve them all.
-    pub fn reaches(&self, h: &[T]) -> bool {
-        self.cell_of.len() == h.len()
-            && self.cell_reach.len() == self.cell_start.len()
-            && h.par_iter()
-                .zip(self.cell_of.par_iter())
-                .with_min_len(4096)
-                .all(|(&h, &c)| h < self.cell_reach[c as usize])
+    /// Whether `plan(domain, pos, support)` would give the cells there
+    /// are: planned for this support, particle count and periodic box. A
+    /// grid with an open axis is planned anew (its cells follow the
+    /// particles' extent).
+    pub fn serves(&self, domain: &Domain<T, D>, pos: &[Vec<T>; D], support: T) -> bool {
+        self.requested > 0.0
+            && support.to_f64() == self.requested
+            && self.cell_of.len() == pos[0].len()
+            && (0..D).all(|a| {
+                domain.periodic[a] && self.periodic[a] && domain.length(a) == self.box_len[a]
+            })
     }
 
     /// Integer cell coordinates of a position (clamped into the grid).
@@ -358,12 +407,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// the sorted order.
     pub fn link(&mut self, h: &[T], margin: f64) {
         let total: usize = self.dims.iter().product();
-        let mut limit = f64::INFINITY;
-        for a in 0..D {
-            if self.periodic[a] {
-                limit = limit.min(0.5 * self.box_len[a].to_f64());
-            }
-        }
+        let limit = self.reach_limit();
         let z = T::splat(Default::default());
         let mut reach = std::mem::take(&mut self.cell_reach);
         reach.clear();
@@ -374,7 +418,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         for (p, &c) in self.occupied.iter().enumerate() {
             let r = self.range(c as usize);
             let hmax = h[r].iter().fold(z, |m, &x| m.max(x)).to_f64();
-            reach[c as usize] = T::from_f64((hmax * margin).min(limit));
+            reach[c as usize] = T::from_f64(self.served_reach(hmax * margin, limit));
             pos[c as usize] = p as u32;
         }
         self.cell_reach = reach;
@@ -440,11 +484,9 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     fn half_links_of(&self, cell: usize, mut f: impl FnMut(Link)) {
         let r = self.cell_reach[cell].to_f64();
         let cc = self.coords(cell);
-        // Offsets per axis: enough cells to cover r, plus a slack of 1e-3
-        // cell for the rounding of positions to cells.
-        let slack = 1e-3;
+        // Offsets per axis: enough cells to cover r, plus the slack.
         let k: [i32; D] = std::array::from_fn(|a| {
-            let k = (r / self.cell_size[a].to_f64() + slack).ceil() as i64;
+            let k = (r / self.cell_size[a].to_f64() + SLACK).ceil() as i64;
             k.clamp(1, self.dims[a] as i64) as i32
         });
         let mut count = [0usize; D];
@@ -464,12 +506,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                 continue;
             }
             // Nearest points of the two cells: (|o| - 1) cells apart per axis.
-            let mut d2 = 0.0;
-            for a in 0..D {
-                let gap =
-                    ((off[a].abs() as f64 - 1.0 - slack).max(0.0)) * self.cell_size[a].to_f64();
-                d2 += gap * gap;
-            }
+            let d2 = self.gap2(off);
             if d2 >= r * r {
                 continue;
             }

@@ -1213,7 +1213,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     fn rebuild_grid(&mut self) -> Result<()> {
         let start = Instant::now();
         let typical = self.check_h()?;
-        let support = T::from_f64(typical * CELL_MARGIN);
+        // On levels 2^(1/8) apart, so the cells change only when the typical
+        // h has moved by a level.
+        let support = T::from_f64(((8.0 * (typical * CELL_MARGIN).log2()).ceil() / 8.0).exp2());
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
         let (domain, pos) = (&self.domain, &particles.pos);
         let keep = in_pool(&self.pool, || grid.serves(domain, pos, support));
@@ -1222,10 +1224,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         in_pool(&self.pool, || {
             let moved = grid.sort_and_fill(particles, scratch);
-            // Cells, order and links stay where nobody changed cell and
-            // every h is within its cell's reach (a quiet region, or the
-            // inactive particles of a step with bins).
-            if !keep || moved || !grid.reaches(&particles.h) {
+            // Cells, order and links stay when nobody changed cell and no
+            // cell's reach changed level (a quiet gas, or a step with few
+            // active particles): the grid is a function of the particles
+            // alone, whatever it was before, so a resumed run finds the
+            // same one.
+            if !keep || moved || !grid.same_reach(&particles.h, REACH_MARGIN) {
                 grid.link(&particles.h, REACH_MARGIN);
             }
         });

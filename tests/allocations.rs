@@ -76,15 +76,18 @@ struct Measured {
     reorders: usize,
 }
 
-/// Shrinks h by a fifth in the lower half of the box (x below the centre):
-/// growing back, those h outgrow their cells' reach, so the step relinks,
-/// while the rest converge early and iterate by gathers.
+/// Shrinks h to 0.6 of itself in all but the top 5% of the box in x: the
+/// cells are sized from the shrunk h (their 90% quantile), so the h that
+/// grow back outgrow their cells' reach and the step relinks; the cells
+/// change size from step to step, so the particles are re-sorted; the
+/// particles left alone converge early and the rest iterate by gathers.
 fn shrink_h<T: Real, const D: usize>(sim: &mut Simulation<T, D>) {
     let p = &mut sim.particles;
-    let mid = (sim.domain.lo[0] + sim.domain.hi[0]) * T::from_f64(0.5);
+    let (lo, hi) = (sim.domain.lo[0], sim.domain.hi[0]);
+    let cut = lo + (hi - lo) * T::from_f64(0.95);
     for (h, &x) in p.h.iter_mut().zip(&p.pos[0]) {
-        if x < mid {
-            *h *= T::from_f64(0.8);
+        if x < cut {
+            *h *= T::from_f64(0.6);
         }
     }
 }
