@@ -4,18 +4,22 @@
 //! Layout (little endian): magic `SIMDSPH-CKPT`, format version, precision
 //! (4 or 8 bytes per value), dimension, the build record (a text block, see
 //! [`Build`]; format 2 on, format 1 files have none), particle count, time, steps, next dt,
-//! the configuration (format 3 on with the kernel), the box, a text block of run settings (key=value
-//! lines, for `simd-sph resume`), then every particle field as raw values,
-//! then an FNV-1a 64 checksum of everything before it. A checkpoint is
+//! the configuration (format 3 on with the kernel, format 5 on with the
+//! time stepping), format 5 on the run's particle-updates and time-bin
+//! block, the box, a text block of run settings (key=value lines, for
+//! `simd-sph resume`), then every particle field as raw values (format 5
+//! on ending with the integer step ticks), then an FNV-1a 64 checksum of
+//! everything before it. A checkpoint is
 //! written to a temporary file and renamed over the old one, so a crash
 //! while writing never destroys the previous checkpoint.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use simd_sph::timebins::{Block, TICKS};
 use simd_sph::{
     AlphaSource, Config, DensityMethod, Domain, Eos, KernelKind, Particles, Real, Simulation,
-    ViscosityForm,
+    TimeStepping, ViscosityForm,
 };
 
 use crate::atomic;
@@ -24,13 +28,25 @@ const MAGIC: &[u8; 12] = b"SIMDSPH-CKPT";
 /// Format 2 added the build record, format 3 the kernel (after the thread
 /// count), format 4 the hydrodynamics options after it (viscosity form,
 /// Balsara, alpha_min, alpha source, grad-h, conduction) and the particle
-/// fields alpha and div_v at the end; older files still load (with the
-/// cubic spline and the seed's scheme, the only ones before).
-const VERSION: u32 = 4;
+/// fields alpha and div_v at the end; format 5 the time stepping after
+/// the conduction (global or bins, the limiter ratio: flag and value),
+/// then the run's particle-updates and the time-bin block (flag, start,
+/// length, tick), the particle fields omega and strength after div_v and
+/// the integer fields step_begin and step_end after all the real ones.
+/// Older files still load (with the cubic spline and the seed's scheme,
+/// the only ones before; before 5 with a global step, see `load`).
+const VERSION: u32 = 5;
 
-/// Particle fields that formats before 4 do not hold (the last ones of
+/// Particle fields that formats before 4 do not hold (in the order of
 /// `Particles::real_fields_mut`); they load as zero.
 const FIELDS_SINCE_4: [&str; 2] = ["alpha", "div_v"];
+
+/// Particle fields that formats before 5 do not hold, after
+/// `FIELDS_SINCE_4`; they load as `Particles::zeros` makes them (omega 1,
+/// strength 0). Format 4 files written by the builds between the time
+/// bins' first commit (a741a1d) and format 5 do hold them (those builds
+/// wrote every real field under format 4): read when present.
+const FIELDS_SINCE_5: [&str; 2] = ["omega", "strength"];
 
 /// What makes a run bitwise reproducible besides its state: the same
 /// precision, lane width and fused multiply-add (lane sums and `mul_add`
@@ -229,7 +245,7 @@ pub fn save<T: Real, const D: usize>(
 ) -> Result<(), CheckpointError> {
     let p = &sim.particles;
     let mut w = Writer(Vec::with_capacity(
-        64 + p.len() * (8 + 19 * std::mem::size_of::<T>()),
+        256 + p.len() * (3 * 8 + (19 + 4 * D) * std::mem::size_of::<T>()),
     ));
     w.0.extend_from_slice(MAGIC);
     w.u32(VERSION);
@@ -280,6 +296,22 @@ pub fn save<T: Real, const D: usize>(
     });
     w.u32(c.grad_h as u32);
     w.f64(c.conduction);
+    w.u32(match c.timestep {
+        TimeStepping::Global => 0,
+        TimeStepping::Bins => 1,
+    });
+    w.u32(c.max_step_ratio.is_some() as u32);
+    w.f64(c.max_step_ratio.unwrap_or(0.0));
+    w.u64(sim.updates);
+    let block = sim.block.unwrap_or(Block {
+        start: 0.0,
+        len: 0.0,
+        tick: 0,
+    });
+    w.u32(sim.block.is_some() as u32);
+    w.f64(block.start);
+    w.f64(block.len);
+    w.u64(block.tick);
     for k in 0..D {
         w.f64(sim.domain.lo[k].to_f64());
         w.f64(sim.domain.hi[k].to_f64());
@@ -291,6 +323,8 @@ pub fn save<T: Real, const D: usize>(
     for (_, field) in q.real_fields_mut() {
         w.values(field);
     }
+    w.bytes(bytemuck::cast_slice(&p.step_begin));
+    w.bytes(bytemuck::cast_slice(&p.step_end));
     let sum = fnv1a(&w.0);
     w.u64(sum);
     let err = |e: std::io::Error| CheckpointError {
@@ -456,6 +490,47 @@ pub fn load<T: Real, const D: usize>(
         c.grad_h = r.u32("grad-h")? == 1;
         c.conduction = r.f64("conduction")?;
     }
+    // Before format 5 there were only global steps, and the limiter's
+    // default then (not whatever `Config::new` says now).
+    c.timestep = TimeStepping::Global;
+    c.max_step_ratio = Some(4.0);
+    let mut updates = None;
+    let mut block = None;
+    if version_of(&buf) >= 5 {
+        c.timestep = match r.u32("time stepping")? {
+            0 => TimeStepping::Global,
+            1 => TimeStepping::Bins,
+            k => return Err(r.err(format!("unknown time stepping tag {k}"))),
+        };
+        let has_ratio = r.u32("max step ratio flag")? == 1;
+        let ratio = r.f64("max step ratio")?;
+        c.max_step_ratio = has_ratio.then_some(ratio);
+        updates = Some(r.u64("particle-updates")?);
+        let has_block = r.u32("time-bin block flag")? == 1;
+        let b = Block {
+            start: r.f64("block start")?,
+            len: r.f64("block length")?,
+            tick: r.u64("block tick")?,
+        };
+        if has_block {
+            if !(b.start.is_finite() && b.len.is_finite() && b.len > 0.0 && b.tick < TICKS) {
+                return Err(r.err(format!(
+                    "time-bin block start {} length {} tick {}: needs a finite start, a \
+                     finite positive length and a tick below {TICKS}",
+                    b.start, b.len, b.tick
+                )));
+            }
+            // The time is the block's at its tick, to the bit (the
+            // simulation sets it so).
+            if b.time_at(b.tick) != time {
+                return Err(r.err(format!(
+                    "time {time} is not the time-bin block's at its tick ({})",
+                    b.time_at(b.tick)
+                )));
+            }
+            block = Some(b);
+        }
+    }
     let mut lo = [T::from_f64(0.0); D];
     let mut hi = [T::from_f64(0.0); D];
     let mut periodic = [false; D];
@@ -480,12 +555,34 @@ pub fn load<T: Real, const D: usize>(
         .chunks_exact(8)
         .map(bytemuck::pod_read_unaligned)
         .collect();
-    let old = version_of(&buf) < 4;
+    let version = version_of(&buf);
     for (name, field) in p.real_fields_mut() {
-        if old && FIELDS_SINCE_4.contains(&name) {
-            continue;
+        let absent = (version < 4
+            && (FIELDS_SINCE_4.contains(&name) || FIELDS_SINCE_5.contains(&name)))
+            // A format 4 file of the builds that wrote them (see
+            // FIELDS_SINCE_5) goes on; one of the builds before ends here.
+            || (version == 4 && FIELDS_SINCE_5.contains(&name) && r.at == body.len());
+        if !absent {
+            *field = r.values(n, name)?;
         }
-        *field = r.values(n, name)?;
+    }
+    if version >= 5 {
+        p.step_begin = ticks(&mut r, n, "step_begin")?;
+        p.step_end = ticks(&mut r, n, "step_end")?;
+    }
+    if let Some(b) = block {
+        // Every particle is inside a step of the block that has begun by
+        // its tick and ends after it.
+        let bad = (0..n).find(|&i| {
+            !(p.step_begin[i] <= b.tick && b.tick < p.step_end[i] && p.step_end[i] <= TICKS)
+        });
+        if let Some(i) = bad {
+            return Err(r.err(format!(
+                "particle id {} has the step ticks {}..{}, which do not hold the block's tick \
+                 {} (at most {TICKS})",
+                p.id[i], p.step_begin[i], p.step_end[i], b.tick
+            )));
+        }
     }
     if r.at != body.len() {
         return Err(r.err(format!(
@@ -493,7 +590,24 @@ pub fn load<T: Real, const D: usize>(
             body.len() - r.at
         )));
     }
-    let sim = Simulation::restore(p, domain, c, time, steps, next_dt)
+    let mut sim = Simulation::restore(p, domain, c, time, steps, next_dt)
         .map_err(|e| r.err(e.to_string()))?;
+    // Formats before 5 hold global steps only, N updates each.
+    sim.updates = updates.unwrap_or_else(|| steps.saturating_mul(n as u64));
+    sim.block = block;
     Ok((sim, settings))
+}
+
+/// `n` integer ticks of a particle field (format 5 on).
+fn ticks(r: &mut Reader, n: usize, what: &str) -> Result<Vec<u64>, CheckpointError> {
+    let b = r.bytes(what)?;
+    if b.len() % 8 != 0 || b.len() / 8 != n {
+        return Err(r.err(format!(
+            "field {what} has {} bytes, expected 8 for each of {n} particles",
+            b.len()
+        )));
+    }
+    Ok(b.chunks_exact(8)
+        .map(bytemuck::pod_read_unaligned)
+        .collect())
 }

@@ -287,12 +287,37 @@ fn resume_checks_the_build() {
     std::fs::write(&ck, sealed(b)).unwrap();
     let e = fails(&["resume", d.to_str().unwrap()]);
     assert!(e.contains("unknown kernel tag 9"), "{e}");
+    let n = u64::from_le_bytes(body[32 + len..40 + len].try_into().unwrap()) as usize;
+    // Format 4: no time stepping after the hydrodynamics options (tag,
+    // ratio flag and value, particle-updates, block flag, start, length,
+    // tick: 52 bytes, 36 after the kernel tag), no step_begin and step_end
+    // at the end (a length word and n u64 each) and no omega and strength
+    // before them (a length word and n f32 each); loads with a global step.
+    let options_end = kernel_at + 4 + 36;
+    let mut v4 = body.clone();
+    v4.truncate(v4.len() - 2 * (8 + 8 * n));
+    // As the builds between the time bins' first commit and format 5
+    // wrote it: omega and strength still there.
+    let mut v4_bins_era = v4.clone();
+    v4.truncate(v4.len() - 2 * (8 + 4 * n));
+    for v in [&mut v4, &mut v4_bins_era] {
+        v.drain(options_end..options_end + 52);
+        v[12..16].copy_from_slice(&4u32.to_le_bytes());
+    }
+    for (what, v) in [("format 4", &v4), ("format 4 with omega", &v4_bins_era)] {
+        std::fs::write(&ck, sealed(v.clone())).unwrap();
+        let out = simd_sph(&["resume", d.to_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{what}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
     // Format 3: no hydrodynamics options after the kernel tag (viscosity
     // form, Balsara, alpha_min flag and value, alpha source, grad-h,
     // conduction: 36 bytes) and no alpha and div_v fields at the end (a
     // length word and n f32 values each); loads with the seed's scheme.
-    let n = u64::from_le_bytes(body[32 + len..40 + len].try_into().unwrap()) as usize;
-    let mut v3 = body.clone();
+    let mut v3 = v4;
     v3.truncate(v3.len() - 2 * (8 + 4 * n));
     v3.drain(kernel_at + 4..kernel_at + 4 + 36);
     v3[12..16].copy_from_slice(&3u32.to_le_bytes());
