@@ -461,14 +461,42 @@ pub struct DiagnosticsRow {
     pub ekin: f64,
     pub eth: f64,
     pub etot: f64,
+    /// The work of the step (None in files from before these columns).
+    pub counts: Option<StepCounts>,
 }
 
-/// `t, dt, mass, px[, py[, pz]], ekin, eth, etot` for `dim` dimensions.
+/// The columns `active, updates, bins` of a diagnostics row.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StepCounts {
+    /// Particles updated in the step (`StepStats::active`; 0 on the row of
+    /// the initial state, which no step made).
+    pub active: u64,
+    /// Particle-updates since the start of the run (`Simulation::updates`).
+    pub updates: u64,
+    /// Distinct step lengths in use after the step (`StepStats::bins`; 1
+    /// with a global step, 0 on the initial row).
+    pub bins: u64,
+}
+
+/// The names of the count columns, after `etot`.
+const COUNT_COLUMNS: [&str; 3] = ["active", "updates", "bins"];
+
+/// `t, dt, mass, px[, py[, pz]], ekin, eth, etot, active, updates, bins`
+/// for `dim` dimensions.
 pub fn diagnostics_header(dim: usize) -> String {
+    diagnostics_header_of(dim, true)
+}
+
+/// The header with or without the count columns (files written before
+/// them end at `etot`).
+fn diagnostics_header_of(dim: usize, counts: bool) -> String {
     let p = ["px", "py", "pz"];
     let mut names = vec!["t", "dt", "mass"];
     names.extend(&p[..dim.clamp(1, 3)]);
     names.extend(["ekin", "eth", "etot"]);
+    if counts {
+        names.extend(COUNT_COLUMNS);
+    }
     names.join(",")
 }
 
@@ -478,6 +506,8 @@ pub fn diagnostics_header(dim: usize) -> String {
 pub struct DiagnosticsWriter {
     path: PathBuf,
     dim: usize,
+    /// Whether the file has the count columns.
+    counts: bool,
     file: File,
     line: String,
 }
@@ -500,10 +530,20 @@ impl DiagnosticsWriter {
     /// Starts a new file with just the header. An existing file at `path`
     /// is replaced only once the new header is safely on disk.
     pub fn create(path: &Path, dim: usize) -> Result<DiagnosticsWriter, CsvError> {
+        Self::create_layout(path, dim, true)
+    }
+
+    /// [`DiagnosticsWriter::create`] with (`counts`) or without the count
+    /// columns, e.g. to continue a file written before them in its layout.
+    pub fn create_layout(
+        path: &Path,
+        dim: usize,
+        counts: bool,
+    ) -> Result<DiagnosticsWriter, CsvError> {
         Self::check_dim(path, dim)?;
         let io_err = |e| CsvError::new(path, CsvErrorKind::Io(e));
         let (tmp, mut file) = atomic::create_temp(path).map_err(io_err)?;
-        let done = writeln!(file, "{}", diagnostics_header(dim))
+        let done = writeln!(file, "{}", diagnostics_header_of(dim, counts))
             .and_then(|()| file.sync_all())
             .and_then(|()| fs::rename(&tmp, path));
         if let Err(e) = done {
@@ -513,13 +553,14 @@ impl DiagnosticsWriter {
         Ok(DiagnosticsWriter {
             path: path.to_path_buf(),
             dim,
+            counts,
             file,
             line: String::new(),
         })
     }
 
-    /// Continues an existing file (e.g. after a restart), after checking
-    /// that its header is the one for `dim`; creates it if absent.
+    /// Continues an existing file (e.g. after a restart) in its layout,
+    /// after checking that its header is one for `dim`; creates it if absent.
     pub fn append(path: &Path, dim: usize) -> Result<DiagnosticsWriter, CsvError> {
         Self::check_dim(path, dim)?;
         let io_err = |e| CsvError::new(path, CsvErrorKind::Io(e));
@@ -530,9 +571,11 @@ impl DiagnosticsWriter {
         };
         let mut text = String::new();
         file.read_to_string(&mut text).map_err(io_err)?;
-        let expected = diagnostics_header(dim);
         let found = text.lines().next().unwrap_or("").trim();
-        if found != expected {
+        let Some(counts) = [true, false]
+            .into_iter()
+            .find(|&c| found == diagnostics_header_of(dim, c))
+        else {
             return Err(CsvError::new(
                 path,
                 CsvErrorKind::BadHeader {
@@ -541,7 +584,7 @@ impl DiagnosticsWriter {
                     reason: "is not the diagnostics header for this dimension",
                 },
             ));
-        }
+        };
         // A run killed mid-line leaves no newline; start on a fresh line
         // so the new rows stay well-formed.
         if !text.ends_with('\n') {
@@ -551,6 +594,7 @@ impl DiagnosticsWriter {
         Ok(DiagnosticsWriter {
             path: path.to_path_buf(),
             dim,
+            counts,
             file,
             line: String::new(),
         })
@@ -560,7 +604,14 @@ impl DiagnosticsWriter {
         &self.path
     }
 
-    /// Writes and flushes one line.
+    /// Whether the file has the count columns.
+    pub fn has_counts(&self) -> bool {
+        self.counts
+    }
+
+    /// Writes and flushes one line. In a file with the count columns, a
+    /// row without counts leaves their three cells empty; in one without,
+    /// the counts are not written.
     pub fn write_row(&mut self, row: &DiagnosticsRow) -> Result<(), CsvError> {
         self.line.clear();
         let mut values = vec![row.t, row.dt, row.mass];
@@ -572,6 +623,15 @@ impl DiagnosticsWriter {
             }
             push_f64(&mut self.line, v);
         }
+        if self.counts {
+            match row.counts {
+                Some(c) => {
+                    use fmt::Write as _;
+                    let _ = write!(self.line, ",{},{},{}", c.active, c.updates, c.bins);
+                }
+                None => self.line.push_str(",,,"),
+            }
+        }
         self.line.push('\n');
         self.file
             .write_all(self.line.as_bytes())
@@ -580,18 +640,36 @@ impl DiagnosticsWriter {
     }
 }
 
+/// A diagnostics file read back: its dimension, whether it has the count
+/// columns, and its rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Diagnostics {
+    pub dim: usize,
+    pub counts: bool,
+    pub rows: Vec<DiagnosticsRow>,
+}
+
 /// Reads a diagnostics file back: its dimension and rows. For tests and
 /// conservation checks; values must be numbers (NaN allowed, since a
 /// diagnostics file is where a blow-up shows).
 pub fn read_diagnostics(path: &Path) -> Result<(usize, Vec<DiagnosticsRow>), CsvError> {
+    let d = read_diagnostics_file(path)?;
+    Ok((d.dim, d.rows))
+}
+
+/// [`read_diagnostics`], saying also whether the file has the count
+/// columns (`active, updates, bins`: whole numbers, or all three empty
+/// on a row without them). Files from before those columns end at `etot`.
+pub fn read_diagnostics_file(path: &Path) -> Result<Diagnostics, CsvError> {
     let text = fs::read_to_string(path).map_err(|e| CsvError::new(path, CsvErrorKind::Io(e)))?;
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
     let header = lines
         .next()
         .map(|(_, l)| l.trim())
         .ok_or_else(|| CsvError::new(path, CsvErrorKind::NoHeader))?;
-    let dim = (1..=3)
-        .find(|&d| diagnostics_header(d) == header)
+    let (dim, counts) = (1..=3)
+        .flat_map(|d| [(d, true), (d, false)])
+        .find(|&(d, c)| diagnostics_header_of(d, c) == header)
         .ok_or_else(|| {
             CsvError::new(
                 path,
@@ -603,6 +681,7 @@ pub fn read_diagnostics(path: &Path) -> Result<(usize, Vec<DiagnosticsRow>), Csv
             )
         })?;
     let names: Vec<String> = header.split(',').map(str::to_string).collect();
+    let reals = 6 + dim;
     let mut rows = Vec::new();
     for (no, line) in lines {
         if line.trim().is_empty() {
@@ -619,20 +698,36 @@ pub fn read_diagnostics(path: &Path) -> Result<(usize, Vec<DiagnosticsRow>), Csv
                 },
             ));
         }
-        let mut v = Vec::with_capacity(fields.len());
-        for (c, t) in fields.iter().enumerate() {
-            v.push(t.parse::<f64>().map_err(|_| {
-                CsvError::new(
-                    path,
-                    CsvErrorKind::BadValue {
-                        line: no,
-                        column: names[c].clone(),
-                        text: t.to_string(),
-                        reason: "is not a number",
-                    },
-                )
-            })?);
+        let bad = |c: usize, t: &str, reason: &'static str| {
+            CsvError::new(
+                path,
+                CsvErrorKind::BadValue {
+                    line: no,
+                    column: names[c].clone(),
+                    text: t.to_string(),
+                    reason,
+                },
+            )
+        };
+        let mut v = Vec::with_capacity(reals);
+        for (c, t) in fields[..reals].iter().enumerate() {
+            v.push(t.parse::<f64>().map_err(|_| bad(c, t, "is not a number"))?);
         }
+        let row_counts = if !counts || fields[reals..].iter().all(|t| t.is_empty()) {
+            None
+        } else {
+            let mut k = [0u64; 3];
+            for (j, t) in fields[reals..].iter().enumerate() {
+                k[j] = t
+                    .parse::<u64>()
+                    .map_err(|_| bad(reals + j, t, "is not a whole number >= 0"))?;
+            }
+            Some(StepCounts {
+                active: k[0],
+                updates: k[1],
+                bins: k[2],
+            })
+        };
         let mut momentum = [0.0; 3];
         momentum[..dim].copy_from_slice(&v[3..3 + dim]);
         rows.push(DiagnosticsRow {
@@ -643,9 +738,10 @@ pub fn read_diagnostics(path: &Path) -> Result<(usize, Vec<DiagnosticsRow>), Csv
             ekin: v[3 + dim],
             eth: v[4 + dim],
             etot: v[5 + dim],
+            counts: row_counts,
         });
     }
-    Ok((dim, rows))
+    Ok(Diagnostics { dim, counts, rows })
 }
 
 #[cfg(test)]
@@ -877,6 +973,11 @@ mod tests {
             ekin: 1.0 / 3.0,
             eth: 2.0,
             etot: 1.0 / 3.0 + 2.0,
+            counts: Some(StepCounts {
+                active: 7 * i as u64,
+                updates: 100 + i as u64,
+                bins: 1 + i as u64 % 2,
+            }),
         };
         fs::write(&p, "old run").unwrap();
         let mut w = DiagnosticsWriter::create(&p, 2).unwrap();
@@ -885,7 +986,7 @@ mod tests {
         drop(w);
         let text = fs::read_to_string(&p).unwrap();
         assert!(
-            text.starts_with("t,dt,mass,px,py,ekin,eth,etot\n"),
+            text.starts_with("t,dt,mass,px,py,ekin,eth,etot,active,updates,bins\n"),
             "{text}"
         );
         assert_eq!(text.lines().count(), 3);
@@ -915,5 +1016,54 @@ mod tests {
 
         assert!(DiagnosticsWriter::append(&q, 2).is_err());
         assert!(DiagnosticsWriter::create(&q, 0).is_err());
+
+        // A row without counts leaves their cells empty and reads back so.
+        let mut w = DiagnosticsWriter::append(&q, 3).unwrap();
+        w.write_row(&DiagnosticsRow {
+            counts: None,
+            ..row(3)
+        })
+        .unwrap();
+        drop(w);
+        let back = read_diagnostics_file(&q).unwrap();
+        assert!(back.counts);
+        assert_eq!(back.rows[3].counts, None);
+        assert_eq!(back.rows[2], row(2));
+        // A count that is not a whole number is named.
+        let text = fs::read_to_string(&q)
+            .unwrap()
+            .replace(",14,102,", ",1.5,102,");
+        fs::write(&q, text).unwrap();
+        let e = read_diagnostics(&q).unwrap_err().to_string();
+        assert!(e.contains("'active': '1.5'"), "{e}");
+    }
+
+    /// Files from before the count columns read (rows without counts) and
+    /// are continued in their own layout.
+    #[test]
+    fn diagnostics_without_counts() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("old.csv");
+        fs::write(&p, "t,dt,mass,px,ekin,eth,etot\n0,0,1,0,0,1,1\n").unwrap();
+        let d = read_diagnostics_file(&p).unwrap();
+        assert_eq!((d.dim, d.counts, d.rows.len()), (1, false, 1));
+        assert_eq!(d.rows[0].counts, None);
+        let mut w = DiagnosticsWriter::append(&p, 1).unwrap();
+        assert!(!w.has_counts());
+        let mut r = d.rows[0];
+        r.t = 0.5;
+        r.counts = Some(StepCounts::default());
+        w.write_row(&r).unwrap();
+        drop(w);
+        assert_eq!(
+            fs::read_to_string(&p).unwrap(),
+            "t,dt,mass,px,ekin,eth,etot\n0,0,1,0,0,1,1\n0.5,0,1,0,0,1,1\n"
+        );
+        let w = DiagnosticsWriter::create_layout(&p, 1, false).unwrap();
+        drop(w);
+        assert_eq!(
+            fs::read_to_string(&p).unwrap(),
+            "t,dt,mass,px,ekin,eth,etot\n"
+        );
     }
 }

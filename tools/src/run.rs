@@ -13,7 +13,7 @@ use simd_sph::{
     AlphaSource, Config, DensityMethod, Domain, KernelKind, Real, Simulation, ViscosityForm,
 };
 use simd_sph_tools::checkpoint;
-use simd_sph_tools::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine};
+use simd_sph_tools::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine, StepCounts};
 use simd_sph_tools::snapshot::Snapshot;
 
 use crate::accuracy::{self, Accuracy};
@@ -560,9 +560,16 @@ fn config(args: &RunArgs, dim: usize, gamma: f64) -> Config {
     c
 }
 
-fn row<const D: usize>(d: &simd_sph::Diagnostics<D>) -> DiagnosticsRow {
+/// The diagnostics row of `d`, the state `sim` is in after its last step
+/// (`stepped`: false for the initial state, whose row counts no step).
+fn row<T: Real, const D: usize>(
+    d: &simd_sph::Diagnostics<D>,
+    sim: &Simulation<T, D>,
+    stepped: bool,
+) -> DiagnosticsRow {
     let mut momentum = [0.0; 3];
     momentum[..D].copy_from_slice(&d.momentum);
+    let st = &sim.stats;
     DiagnosticsRow {
         t: d.time,
         dt: d.dt,
@@ -571,6 +578,11 @@ fn row<const D: usize>(d: &simd_sph::Diagnostics<D>) -> DiagnosticsRow {
         ekin: d.kinetic,
         eth: d.thermal,
         etot: d.total,
+        counts: Some(StepCounts {
+            active: if stepped { st.active as u64 } else { 0 },
+            updates: sim.updates,
+            bins: if stepped { st.bins as u64 } else { 0 },
+        }),
     }
 }
 
@@ -675,7 +687,7 @@ fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> a
     )
     .with_context(|| format!("writing {}", run_file.display()))?;
     let mut diag = DiagnosticsWriter::create(&args.out.join("diagnostics.csv"), D)?;
-    diag.write_row(&row(&first))?;
+    diag.write_row(&row(&first, &sim, false))?;
     drive(sim, &plan, diag, t_setup.elapsed().as_secs_f64())
 }
 
@@ -884,9 +896,10 @@ fn resume_typed<T: Real, const D: usize>(
     // Keep the diagnostics up to the checkpoint; later rows (of the run
     // that was interrupted) are replaced by the continued run's.
     let diag_path = dir.join("diagnostics.csv");
-    let (_, rows) = csv::read_diagnostics(&diag_path)?;
-    let mut diag = DiagnosticsWriter::create(&diag_path, D)?;
-    for r in rows.iter().filter(|r| r.t <= sim.time) {
+    // A file from before the count columns goes on without them.
+    let old = csv::read_diagnostics_file(&diag_path)?;
+    let mut diag = DiagnosticsWriter::create_layout(&diag_path, D, old.counts)?;
+    for r in old.rows.iter().filter(|r| r.t <= sim.time) {
         diag.write_row(r)?;
     }
     drive(sim, &plan, diag, t_setup.elapsed().as_secs_f64())
@@ -944,7 +957,7 @@ fn drive<T: Real, const D: usize>(
                 ]) {
                     *acc += t;
                 }
-                diag.write_row(&row(&d))?;
+                diag.write_row(&row(&d, &sim, true))?;
                 if let Some(m) = &mut mode {
                     m.record(sim.time, accuracy::mode_amplitude(&sim))?;
                 }

@@ -126,7 +126,10 @@ fn run_writes_outputs_and_summary() {
     assert!(meta.starts_with("# simd-sph dim=1 time=0.05 "), "{meta}");
     assert_eq!(lines.next().unwrap(), "id,x,vx,m,h,rho,u,p");
     let diag = read(&d.join("diagnostics.csv"));
-    assert_eq!(diag.lines().next().unwrap(), "t,dt,mass,px,ekin,eth,etot");
+    assert_eq!(
+        diag.lines().next().unwrap(),
+        "t,dt,mass,px,ekin,eth,etot,active,updates,bins"
+    );
     assert!(d.join("snap_000010.csv").exists());
 }
 
