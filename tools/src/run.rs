@@ -10,7 +10,8 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use simd_sph::ic::{self, Setup, State};
 use simd_sph::{
-    AlphaSource, Config, DensityMethod, Domain, KernelKind, Real, Simulation, ViscosityForm,
+    AlphaSource, Config, DensityMethod, Domain, KernelKind, Real, Simulation, TimeStepping,
+    ViscosityForm,
 };
 use simd_sph_tools::checkpoint;
 use simd_sph_tools::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine, StepCounts};
@@ -107,6 +108,16 @@ pub enum AlphaSourceName {
     Cd10,
 }
 
+/// How the particles share the time step (`--timestep`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TimestepName {
+    /// One step for all, the smallest any particle needs (drift-kick-drift).
+    Global,
+    /// Individual power-of-two steps in blocks of time (kick-drift-kick);
+    /// only the particles whose step ends are computed.
+    Bins,
+}
+
 /// Options of `simd-sph run`.
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
@@ -158,6 +169,12 @@ pub struct RunArgs {
     /// Fixed time step instead of the Courant condition.
     #[arg(long)]
     pub dt: Option<f64>,
+    // The help texts name the library's defaults (`Config::new`), which
+    // the options leave alone when not given.
+    #[arg(long, value_enum, help = timestep_help())]
+    pub timestep: Option<TimestepName>,
+    #[arg(long, value_name = "R|off", value_parser = parse_max_step_ratio, help = ratio_help())]
+    pub max_step_ratio: Option<MaxStepRatio>,
     /// Viscosity alpha (beta = 2 alpha).
     #[arg(long)]
     pub alpha: Option<f64>,
@@ -501,6 +518,61 @@ fn parse_alpha_min(s: &str) -> Result<AlphaMin, String> {
         .map_err(|e| format!("`{s}` is neither a number nor `off`: {e}"))
 }
 
+/// `--max-step-ratio`: a number >= 2, or `off` (None).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaxStepRatio(pub Option<f64>);
+
+fn parse_max_step_ratio(s: &str) -> Result<MaxStepRatio, String> {
+    if s == "off" {
+        return Ok(MaxStepRatio(None));
+    }
+    let r: f64 = s
+        .parse()
+        .map_err(|e| format!("`{s}` is neither a number nor `off`: {e}"))?;
+    if !(r.is_finite() && r >= 2.0) {
+        return Err(format!(
+            "the limiter ratio must be a finite number >= 2 (or `off`), got {s}"
+        ));
+    }
+    Ok(MaxStepRatio(Some(r)))
+}
+
+/// `--timestep`'s help, with the library's default.
+fn timestep_help() -> String {
+    let default = match Config::new(2, 5.0 / 3.0).timestep {
+        TimeStepping::Global => "global",
+        TimeStepping::Bins => "bins",
+    };
+    format!(
+        "How particles share the time step: global (one step for all) or bins \
+         (individual power-of-two steps, only the particles whose step ends are \
+         computed) [default: {default}]"
+    )
+}
+
+/// `--max-step-ratio`'s help, with the library's default.
+fn ratio_help() -> String {
+    let default = match Config::new(2, 5.0 / 3.0).max_step_ratio {
+        Some(r) => r.to_string(),
+        None => "off".into(),
+    };
+    format!(
+        "With --timestep bins: no particle's step longer than R times the shortest among \
+         its neighbours, longer ones woken up (Saitoh and Makino 2009); R >= 2 (rounded \
+         down to a power of two), or off [default: {default}]"
+    )
+}
+
+/// The time stepping of a run, for its summary: `global`, `bins (limiter
+/// ratio 4)` or `bins (limiter off)`.
+pub fn describe_timestep(c: &Config) -> String {
+    match (c.timestep, c.max_step_ratio) {
+        (TimeStepping::Global, _) => "global".into(),
+        (TimeStepping::Bins, Some(r)) => format!("bins (limiter ratio {r})"),
+        (TimeStepping::Bins, None) => "bins (limiter off)".into(),
+    }
+}
+
 /// The preset's options, then each option the user gave.
 fn apply_scheme(c: &mut Config, args: &RunArgs) {
     if args.continuity && args.scheme.is_none() {
@@ -549,6 +621,15 @@ fn config(args: &RunArgs, dim: usize, gamma: f64) -> Config {
         c.cfl = x;
     }
     c.fixed_dt = args.dt;
+    // Without --timestep the library's default stands.
+    match args.timestep {
+        Some(TimestepName::Global) => c.timestep = TimeStepping::Global,
+        Some(TimestepName::Bins) => c.timestep = TimeStepping::Bins,
+        None => {}
+    }
+    if let Some(MaxStepRatio(r)) = args.max_step_ratio {
+        c.max_step_ratio = r;
+    }
     if let Some(x) = args.neighbours {
         c.neighbours = x;
     }
@@ -890,6 +971,18 @@ fn resume_typed<T: Real, const D: usize>(
     if let Some(m) = max_steps {
         plan.max_steps = m;
     }
+    // A block of time bins, once open, runs to its end (it was opened to
+    // end by the old end time at the latest).
+    if let (Some(t), Some(b)) = (t_end, sim.block) {
+        let end = b.time_at(simd_sph::timebins::TICKS);
+        if t < end {
+            bail!(
+                "--t-end {t}: the checkpoint at t = {} is inside a block of time bins that \
+                 ends at t = {end}; a resumed run can end there or later, not before",
+                sim.time
+            );
+        }
+    }
     for f in &plan.formats {
         f.check_available()?;
     }
@@ -929,6 +1022,9 @@ fn drive<T: Real, const D: usize>(
     );
     let t_run = Instant::now();
     let steps_before = sim.steps;
+    let updates_before = sim.updates;
+    // The most distinct step lengths any step of this run used (bins).
+    let mut max_bins = 0;
     let mut snapshots = 0;
     let mut frames = 0;
     if plan.render_every > 0 && sim.steps == 0 {
@@ -949,6 +1045,7 @@ fn drive<T: Real, const D: usize>(
             Ok(d) => {
                 last = d;
                 let st = &sim.stats;
+                max_bins = max_bins.max(st.bins);
                 for (acc, t) in phases.iter_mut().zip([
                     st.time_neighbours,
                     st.time_density,
@@ -997,6 +1094,17 @@ fn drive<T: Real, const D: usize>(
             simd_sph::Error::NonFinite { .. } => {
                 "the state in which the value was found".to_string()
             }
+            simd_sph::Error::NotConverged { .. } | simd_sph::Error::SupportTooLarge { .. }
+                if sim.block.is_some() =>
+            {
+                format!(
+                    "the failing step's state: positions drifted to t = {} where the step \
+                     failed (time bins: velocities and u as kicked at the start of each \
+                     particle's own step), h and rho consistent from the last density pass, \
+                     P from them",
+                    sim.time
+                )
+            }
             simd_sph::Error::NotConverged { .. } | simd_sph::Error::SupportTooLarge { .. } => {
                 format!(
                     "the failing step's state: positions drifted by half a step (dt/2 = {:e}) \
@@ -1017,6 +1125,9 @@ fn drive<T: Real, const D: usize>(
     }
 
     let steps = sim.steps - steps_before;
+    // Particles whose density and force were computed (N per global step,
+    // the active ones per step with bins).
+    let updates = sim.updates - updates_before;
     let mut summary: Vec<String> = Vec::new();
     let c = &sim.config;
     let threads = if c.threads == 0 {
@@ -1031,17 +1142,26 @@ fn drive<T: Real, const D: usize>(
         if c.simd { "on" } else { "off" }
     ));
     summary.push(format!("  scheme             {}", describe_scheme(c)));
+    summary.push(format!("  time steps         {}", describe_timestep(c)));
     summary.push(format!("  particles          {n}"));
     summary.push(format!(
         "  steps              {steps}   (t = {:.6}, last dt = {:.3e})",
         sim.time, last.dt
     ));
+    let mut work = format!("{:.2} full-box equivalents", updates as f64 / n as f64);
+    if c.timestep == TimeStepping::Bins && steps > 0 {
+        work.push_str(&format!(
+            "; mean {:.1} active per step, at most {max_bins} bins",
+            updates as f64 / steps as f64
+        ));
+    }
+    summary.push(format!("  particle-updates   {updates}   ({work})"));
     summary.push(format!(
         "  wall time          {wall:.3} s   (+ set-up {setup_time:.3} s)"
     ));
     summary.push(format!(
         "  throughput         {:.3e} particle-updates/s",
-        n as f64 * steps as f64 / wall.max(1e-12)
+        updates as f64 / wall.max(1e-12)
     ));
     let i = plan.initial;
     summary.push(format!(
@@ -1065,8 +1185,8 @@ fn drive<T: Real, const D: usize>(
         "  neighbours         {:.2} per particle (target {})",
         sim.stats.mean_neighbours, c.neighbours
     ));
-    if steps > 0 {
-        let per = |t: f64| t / (n as f64 * steps as f64) * 1e9;
+    if updates > 0 {
+        let per = |t: f64| t / updates as f64 * 1e9;
         summary.push(format!(
             "  ns/particle-step   neighbours {:.0}, density {:.0}, force {:.0}, other {:.0}",
             per(phases[0]),
