@@ -184,6 +184,29 @@ fn bad_input_gives_one_clear_message() {
     assert!(e.contains("gamma"), "{e}");
     let e = fails(&["run", "sedov", "--cfl", "3", "--out", out]);
     assert!(e.contains("cfl"), "{e}");
+    let e = fails(&["run", "sedov", "--max-step-ratio", "1", "--out", out]);
+    assert!(
+        e.contains("'1' for '--max-step-ratio") && e.contains(">= 2"),
+        "{e}"
+    );
+    let e = fails(&["run", "sedov", "--max-step-ratio", "x", "--out", out]);
+    assert!(e.contains("'x' for '--max-step-ratio"), "{e}");
+    let e = fails(&["run", "sedov", "--timestep", "foo", "--out", out]);
+    assert!(
+        e.contains("'foo' for '--timestep") && e.contains("global, bins"),
+        "{e}"
+    );
+    let e = fails(&[
+        "run",
+        "sedov",
+        "--timestep",
+        "bins",
+        "--dt",
+        "0.001",
+        "--out",
+        out,
+    ]);
+    assert!(e.contains("time bins"), "{e}");
     // A particle with negative mass, and one at x = NaN.
     let ic = d.join("bad.csv");
     std::fs::write(&ic, "id,x,vx,m,u\n0,0.1,0,1,1\n7,0.5,0,-2,1\n").unwrap();
@@ -315,6 +338,11 @@ fn resume_checks_the_build() {
             "{what}: {}",
             String::from_utf8_lossy(&out.stderr)
         );
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            stdout.contains("time steps         global"),
+            "{what}: {stdout}"
+        );
     }
     // Format 3: no hydrodynamics options after the kernel tag (viscosity
     // form, Balsara, alpha_min flag and value, alpha source, grad-h,
@@ -389,4 +417,174 @@ fn kernel_option() {
     }
     let e = fails(&run("quintic"));
     assert!(e.contains("quintic") && e.contains("wendland-c4"), "{e}");
+}
+
+/// The number after `key` at the start of a summary line.
+fn summary_number(summary: &str, key: &str) -> u64 {
+    let line = summary
+        .lines()
+        .find(|l| l.trim_start().starts_with(key))
+        .unwrap_or_else(|| panic!("no {key} line:\n{summary}"));
+    line.trim_start()[key.len()..]
+        .split_whitespace()
+        .next()
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no number in {line:?}"))
+}
+
+/// diagnostics.csv: the column names and the rows as numbers.
+fn diagnostics(d: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = read(&d.join("diagnostics.csv"));
+    let mut lines = text.lines();
+    let names = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (names, rows)
+}
+
+/// `--timestep bins`: the summary says so and counts the particle-updates
+/// (fewer than N per step), diagnostics.csv has the active particles, the
+/// cumulative updates and the bins of every step.
+#[test]
+fn bins_run_counts_updates() {
+    let n = 32 * 32;
+    let d = dir("bins");
+    let out = d.to_str().unwrap();
+    let args = |extra: &[&'static str]| {
+        let mut a = vec![
+            "run",
+            "sedov",
+            "--n",
+            "32",
+            "--t-end",
+            "0.01",
+            "--quiet",
+            "--timestep",
+            "bins",
+        ];
+        a.extend_from_slice(extra);
+        a.extend(["--out", out]);
+        a
+    };
+    let s = ok(&args(&[]));
+    assert!(
+        s.contains("time steps         bins (limiter ratio 4)"),
+        "{s}"
+    );
+    let steps = summary_number(&s, "steps");
+    let updates = summary_number(&s, "particle-updates");
+    assert!(steps > 0 && updates < n * steps, "{s}");
+    assert!(
+        s.contains("full-box equivalents") && s.contains("active per step") && s.contains("bins)"),
+        "{s}"
+    );
+    let (names, rows) = diagnostics(&d);
+    let col = |name: &str| names.iter().position(|c| c == name).unwrap();
+    assert_eq!(
+        names[names.len() - 3..],
+        ["active", "updates", "bins"],
+        "{names:?}"
+    );
+    let (active, cumulative, bins) = (col("active"), col("updates"), col("bins"));
+    assert_eq!(rows.len() as u64, steps + 1);
+    assert_eq!(rows[0][active], 0.0);
+    let mut sum = 0.0;
+    for r in &rows[1..] {
+        assert!(r[active] >= 1.0 && r[active] <= n as f64, "{r:?}");
+        assert!(r[bins] >= 1.0, "{r:?}");
+        sum += r[active];
+        assert_eq!(r[cumulative], sum, "{r:?}");
+    }
+    assert_eq!(sum, updates as f64);
+    assert!(rows.iter().any(|r| r[active] < n as f64 && r[bins] > 1.0));
+    // The last step ends the block: everybody synchronised.
+    assert_eq!(rows.last().unwrap()[active], n as f64);
+
+    let s = ok(&args(&["--max-step-ratio", "off"]));
+    assert!(s.contains("time steps         bins (limiter off)"), "{s}");
+    let s = ok(&args(&["--max-step-ratio", "8"]));
+    assert!(s.contains("bins (limiter ratio 8)"), "{s}");
+    // The global step: N updates per step.
+    let s = ok(&[
+        "run",
+        "sedov",
+        "--n",
+        "32",
+        "--t-end",
+        "0.002",
+        "--quiet",
+        "--timestep",
+        "global",
+        "--out",
+        out,
+    ]);
+    assert!(s.contains("time steps         global"), "{s}");
+    assert_eq!(
+        summary_number(&s, "particle-updates"),
+        n * summary_number(&s, "steps"),
+        "{s}"
+    );
+}
+
+/// With bins, a run resumed from a checkpoint written inside a block of
+/// time bins (between two sub-steps, particles unsynchronised) ends
+/// bitwise identical to an uninterrupted one, diagnostics included; a new
+/// end time before the open block's end is refused.
+#[test]
+fn bins_resume_mid_block_is_bitwise_identical() {
+    let n = 32.0 * 32.0;
+    for precision in ["f64", "f32"] {
+        let a = dir(&format!("bins-straight-{precision}"));
+        let b = dir(&format!("bins-restarted-{precision}"));
+        let common = [
+            "run",
+            "sedov",
+            "--n",
+            "32",
+            "--t-end",
+            "0.01",
+            "--quiet",
+            "--timestep",
+            "bins",
+            "--precision",
+            precision,
+        ];
+        let mut straight = common.to_vec();
+        straight.extend(["--out", a.to_str().unwrap()]);
+        ok(&straight);
+        let mut first = common.to_vec();
+        first.extend([
+            "--out",
+            b.to_str().unwrap(),
+            "--checkpoint-every",
+            "7",
+            "--max-steps",
+            "30",
+        ]);
+        ok(&first);
+        // The last checkpoint (step 28) is inside a block: its step
+        // updated only some particles.
+        let (names, rows) = diagnostics(&b);
+        let active = names.iter().position(|c| c == "active").unwrap();
+        assert!(rows[28][active] < n, "{precision}: step 28 at a sync point");
+        let e = fails(&["resume", b.to_str().unwrap(), "--t-end", "0.008"]);
+        assert!(e.contains("inside a block of time bins"), "{e}");
+        ok(&["resume", b.to_str().unwrap(), "--max-steps", "1000000"]);
+        assert_eq!(
+            read(&a.join("final.csv")),
+            read(&b.join("final.csv")),
+            "{precision}: final states differ"
+        );
+        assert_eq!(
+            read(&a.join("diagnostics.csv")),
+            read(&b.join("diagnostics.csv")),
+            "{precision}: diagnostics differ"
+        );
+    }
 }
