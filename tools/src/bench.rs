@@ -18,8 +18,10 @@
 //!
 //! Sedov is a whole job, timed as `simd-sph run` times it: each
 //! configuration runs alone from start to finish, and its M updates/s is
-//! N * steps / wall seconds of the stepping loop, the run summary's
-//! "throughput" (the command line also writes one diagnostics row per
+//! the particle-updates (`Simulation::updates`: N per global step, the
+//! active particles per step with time bins) / wall seconds of the
+//! stepping loop, the run summary's "throughput" (the command line also
+//! writes one diagnostics row per
 //! step, which the bench leaves out). The scalar configuration runs only
 //! the first quarter of the job's steps to keep the bench short (its row
 //! says up to which t); the "vs scalar" of the SIMD rows compares the same
@@ -233,8 +235,8 @@ struct Plan {
 }
 
 /// One step's record: grid, density, force and wall seconds, h
-/// iterations, mean neighbours.
-type Sample = [f64; 6];
+/// iterations, mean neighbours, particles updated.
+type Sample = [f64; 7];
 
 fn sample<T: Real, const D: usize>(sim: &Simulation<T, D>, wall: f64) -> Sample {
     let st = &sim.stats;
@@ -245,6 +247,7 @@ fn sample<T: Real, const D: usize>(sim: &Simulation<T, D>, wall: f64) -> Sample 
         wall,
         st.h_iterations as f64,
         st.mean_neighbours,
+        st.active as f64,
     ]
 }
 
@@ -258,6 +261,8 @@ struct Figures {
     step: f64,
     h_iterations: f64,
     neighbours: f64,
+    /// Mean particles updated per step (N with a global step).
+    active: f64,
     steps: usize,
     /// Seconds: the whole job's stepping loop, or the measured steps.
     wall: f64,
@@ -275,6 +280,7 @@ impl Figures {
             step: med(3),
             h_iterations: sum(4) / samples.len().max(1) as f64,
             neighbours: med(5),
+            active: sum(6) / samples.len().max(1) as f64,
             steps: samples.len(),
             wall: sum(3),
             peak_bytes: 0,
@@ -455,10 +461,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         emit(&main_rows(&m));
     }
     emit(
-        "\nns: per particle-step, medians over the steps (grid: plan, Morton sort, cells; \
+        "\nns: per particle-step (per updated particle: N with a global step, the mean \
+         active count with time bins), medians over the steps (grid: plan, Morton sort, cells; \
          density: passes and h iteration; force: EOS and force pass; step: the whole \
-         Simulation::step, wall clock). M updates/s: Sedov N * steps / wall s, the run \
-         summary's throughput; the others N / median step. vs scalar, vs 1 thread: ratios of \
+         Simulation::step, wall clock). M updates/s: Sedov particle-updates / wall s, the \
+         run summary's throughput; the others updated particles per step / median step. vs scalar, vs 1 thread: ratios of \
          the median step times (Sedov: vs scalar over the scalar row's steps, the first \
          quarter of the job, whose steps are cheaper than the later ones, so the scalar \
          row's M updates/s is not the whole job's). h iter./step: mean Newton passes of the h solve. wall s: Sedov \
@@ -542,7 +549,8 @@ fn overhead(args: &BenchArgs, warmup: usize) -> anyhow::Result<()> {
     }
     emit(
         "\nus: median wall time per step, microseconds (grid, density, force: the phases of \
-         StepStats; step: the whole Simulation::step). ns/particle-step: median step / N. \
+         StepStats; step: the whole Simulation::step). ns/particle-step: median step / N (with \
+         time bins: / the mean active count). \
          vs 1 thread: 1-thread median step / 2-thread median step (below 1: the second \
          thread costs more than it saves).\n",
     );
@@ -634,7 +642,8 @@ fn measure_steps<T: Real, const D: usize>(
             label: label.clone(),
             setting,
             f,
-            rate: n as f64 / f.step,
+            // N / median step with a global step.
+            rate: f.active / f.step,
             vs_scalar: setting
                 .simd
                 .then(|| step_of(SCALAR))
@@ -661,6 +670,8 @@ struct JobRun {
     walls: Vec<f64>,
     /// The time reached.
     time: f64,
+    /// Particle-updates of the stepping loop (`Simulation::updates`).
+    updates: u64,
     n: usize,
     pairs: PairStatistics,
 }
@@ -676,6 +687,7 @@ fn job<T: Real, const D: usize>(
     let (mut sim, t_end) = start::<T, D>(&run_args(problem, s)?)?;
     let limit = max_steps.unwrap_or(usize::MAX);
     let mut samples = Vec::new();
+    let updates_before = sim.updates;
     // The loop of `run::drive`, without its output.
     let t_run = Instant::now();
     while sim.time < t_end * (1.0 - 1e-12) && samples.len() < limit {
@@ -695,6 +707,7 @@ fn job<T: Real, const D: usize>(
         f,
         walls: samples.iter().map(|s| s[3]).collect(),
         time: sim.time,
+        updates: sim.updates - updates_before,
         n: p.len(),
         pairs: sim.grid().pair_statistics(&p.pos, &p.h),
     })
@@ -712,7 +725,7 @@ fn measure_job<T: Real, const D: usize>(problem: &Problem) -> anyhow::Result<Mea
         label: format!("{label} t=0-{}", short(r.time)),
         setting,
         f: r.f,
-        rate: r.n as f64 * r.f.steps as f64 / r.f.wall,
+        rate: r.updates as f64 / r.f.wall,
         vs_scalar,
         vs_one,
     };
@@ -757,10 +770,11 @@ fn ratio(r: Option<f64>) -> String {
 /// The main table's rows of one problem.
 fn main_rows(m: &Measured) -> String {
     let n = m.n as f64;
-    let ns = |t: f64| significant(t / n * 1e9);
     let mut s = String::new();
     for r in &m.rows {
         let f = &r.f;
+        // Per updated particle (N per global step).
+        let ns = |t: f64| significant(t / f.active * 1e9);
         let _ = writeln!(
             s,
             "| {} | {} | {:.1} | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.0} |",
@@ -804,7 +818,7 @@ fn overhead_rows(m: &Measured) -> String {
             us(f.density),
             us(f.force),
             us(f.step),
-            significant(f.step / m.n as f64 * 1e9),
+            significant(f.step / f.active * 1e9),
             ratio(r.vs_one),
         );
     }

@@ -108,7 +108,8 @@ fn quick_bench_prints_one_table() {
         check_ratio(row, i, "vs 1 thread", col("vs 1 thread"), threads == "2");
         let steps: usize = row[col("steps")].parse().unwrap();
         if whole {
-            // The throughput of the run summary: N * steps / wall.
+            // The throughput of the run summary: particle-updates / wall,
+            // N * steps with the (default) global step.
             let rate = number(row, i, "M updates/s", col("M updates/s"));
             let wall = number(row, i, "wall s", col("wall s"));
             let expect = n as f64 * steps as f64 / wall / 1e6;
@@ -138,6 +139,15 @@ fn quick_bench_prints_one_table() {
         .and_then(|l| l.split_whitespace().next())
         .unwrap_or_else(|| panic!("no steps in {run}"));
     assert_eq!(rows[1][col("steps")], steps, "{out}\n{run}");
+    // ... and the same particle-updates, whose rate the bench reports.
+    let updates: usize = run
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("particle-updates"))
+        .and_then(|l| l.split_whitespace().next())
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no particle-updates in {run}"));
+    let n: usize = rows[1][col("N")].parse().unwrap();
+    assert_eq!(updates, n * steps.parse::<usize>().unwrap(), "{run}");
     let _ = std::fs::remove_dir_all(&d);
 }
 
