@@ -568,7 +568,15 @@ fn ratio_help() -> String {
 pub fn describe_timestep(c: &Config) -> String {
     match (c.timestep, c.max_step_ratio) {
         (TimeStepping::Global, _) => "global".into(),
-        (TimeStepping::Bins, Some(r)) => format!("bins (limiter ratio {r})"),
+        (TimeStepping::Bins, Some(r)) => {
+            // The limiter works in powers of two (`timebins::ratio_cap`).
+            let acting = simd_sph::timebins::ratio_cap(1, r);
+            if acting as f64 == r {
+                format!("bins (limiter ratio {r})")
+            } else {
+                format!("bins (limiter ratio {r}, acting as {acting})")
+            }
+        }
         (TimeStepping::Bins, None) => "bins (limiter off)".into(),
     }
 }

@@ -510,6 +510,8 @@ fn bins_run_counts_updates() {
     assert!(s.contains("time steps         bins (limiter off)"), "{s}");
     let s = ok(&args(&["--max-step-ratio", "8"]));
     assert!(s.contains("bins (limiter ratio 8)"), "{s}");
+    let s = ok(&args(&["--max-step-ratio", "6.5"]));
+    assert!(s.contains("bins (limiter ratio 6.5, acting as 4)"), "{s}");
     // The global step: N updates per step.
     let s = ok(&[
         "run",
