@@ -450,7 +450,9 @@ pub fn load<T: Real, const D: usize>(
         },
         k => return Err(r.err(format!("unknown equation of state tag {k}"))),
     };
-    let mut c = Config::new(D, 5.0 / 3.0);
+    // The seed's scheme, not `Config::new`'s: it is what formats 1-3 ran
+    // (they predate the options), and every later format stores each field.
+    let mut c = Config::seed(D, 5.0 / 3.0);
     c.eos = eos;
     c.alpha = r.f64("alpha")?;
     c.beta = r.f64("beta")?;

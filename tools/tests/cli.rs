@@ -359,6 +359,11 @@ fn resume_checks_the_build() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("scheme             kernel cubic, viscosity M92 alpha 0.7 beta 1.4\n"),
+        "format 3 runs the seed's equations (alpha and beta are stored): {stdout}"
+    );
     // Format 2: no kernel tag either; loads with the cubic spline.
     let mut v2 = v3;
     v2.drain(kernel_at..kernel_at + 4);
