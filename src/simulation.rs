@@ -428,6 +428,20 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let Some(mut block) = self.block else {
             unreachable!("a block was opened")
         };
+        let mut cut = None;
+        if block.time_at(TICKS) > t_max {
+            // An end time inside the open block (a block opened by `step`,
+            // or a resume with an earlier end): every step reaching past it
+            // is cut to end there, so the particles meet at t_max.
+            let ticks = ((t_max - block.start) / block.tick_len()).round();
+            let end = (ticks.max(0.0) as u64).clamp(block.tick + 1, TICKS);
+            for i in 0..self.particles.len() {
+                if self.particles.step_end[i] > end {
+                    self.cut_step(&block, i, end);
+                }
+            }
+            cut = Some(end);
+        }
         let p = &self.particles;
         let now = block.tick;
         let next = in_pool(&self.pool, || {
@@ -458,11 +472,16 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.kick_active(&block, Kick::Close)?;
         self.steps += 1;
         self.updates += self.updating.len() as u64;
-        if next == TICKS {
-            // The block ends: every particle finished its step here.
+        if next == TICKS || cut == Some(next) {
+            // The block ends (or was cut to end here): every particle
+            // finished its step here.
             debug_assert_eq!(self.updating.len(), self.particles.len());
+            if cut == Some(next) {
+                // On t_max exactly (the tick is within len/2^41 of it).
+                self.time = t_max;
+            }
+            self.stats.bins = self.count_bins(Some(&block));
             self.block = None;
-            self.stats.bins = self.count_bins(None);
             self.next_dt = self.courant_dt()?;
             return Ok(());
         }
@@ -666,32 +685,39 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// kick (and of the drift with it) for the time they will not run is
     /// taken back.
     fn wake_up(&mut self, block: &Block) {
-        let p = &mut self.particles;
-        let first = p.step_end.iter().copied().min().unwrap_or(TICKS);
-        let tick = block.tick_len();
-        let evolves = self.config.eos.evolves_energy();
-        for i in 0..p.len() {
-            if !self.wake[i].swap(false, Ordering::Relaxed) {
-                continue;
+        let first = self
+            .particles
+            .step_end
+            .iter()
+            .copied()
+            .min()
+            .unwrap_or(TICKS);
+        for i in 0..self.particles.len() {
+            if self.wake[i].swap(false, Ordering::Relaxed) && self.particles.step_end[i] > first {
+                self.cut_step(block, i, first);
             }
-            let end = p.step_end[i];
-            if end <= first {
-                continue;
-            }
-            // Half the velocity change of the part of the step cut off.
-            let back = 0.5 * (end - first) as f64 * tick;
-            let ran = (block.tick - p.step_begin[i]) as f64 * tick;
-            for k in 0..D {
-                let dv = p.acc[k][i].to_f64() * back;
-                p.vel[k][i] = T::from_f64(p.vel[k][i].to_f64() - dv);
-                let x = T::from_f64(p.pos[k][i].to_f64() - dv * ran);
-                p.pos[k][i] = self.domain.wrap(k, x);
-            }
-            if evolves {
-                p.u[i] = T::from_f64(p.u[i].to_f64() - p.du_dt[i].to_f64() * back);
-            }
-            p.step_end[i] = first;
         }
+    }
+
+    /// Ends particle i's step at tick `end` (before its planned end): the
+    /// half kick it got for the part cut off, and the drift with it so far,
+    /// are taken back, so it has run a kick-drift-kick step to `end`.
+    fn cut_step(&mut self, block: &Block, i: usize, end: u64) {
+        let p = &mut self.particles;
+        let tick = block.tick_len();
+        // Half the velocity change of the part of the step cut off.
+        let back = 0.5 * (p.step_end[i] - end) as f64 * tick;
+        let ran = (block.tick - p.step_begin[i]) as f64 * tick;
+        for k in 0..D {
+            let dv = p.acc[k][i].to_f64() * back;
+            p.vel[k][i] = T::from_f64(p.vel[k][i].to_f64() - dv);
+            let x = T::from_f64(p.pos[k][i].to_f64() - dv * ran);
+            p.pos[k][i] = self.domain.wrap(k, x);
+        }
+        if self.config.eos.evolves_energy() {
+            p.u[i] = T::from_f64(p.u[i].to_f64() - p.du_dt[i].to_f64() * back);
+        }
+        p.step_end[i] = end;
     }
 
     /// The number of distinct step lengths in use (with bins).

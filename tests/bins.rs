@@ -814,3 +814,46 @@ fn bins_in_1d_2d_3d() {
     let r3 = run_to(&mut s3, 0.05);
     check_dims("3D Sedov 16^3 bins", &r3, 1e-3);
 }
+
+// ---------------------------------------------------------------------------
+// 8. An end time inside an open block.
+
+/// `step` opens a block as long as the longest step allows; a later
+/// `run_until(t)` with t inside it cuts every step reaching past t, so the
+/// particles meet at t: synchronised (no block open), at t to the tick,
+/// and with the energy of a run that aimed at t from the start.
+#[test]
+fn end_time_inside_an_open_block() {
+    let t_end = 0.01;
+    let mut aimed = sedov_2d(32, bins_config(2, GAMMA));
+    let e0 = aimed.diagnostics().total;
+    run_to(&mut aimed, t_end);
+    let mut sim = sedov_2d(32, bins_config(2, GAMMA));
+    sim.step().unwrap();
+    let block = sim.block.expect("a block is open after one step");
+    assert!(
+        block.start + block.len > t_end,
+        "the block ({block:?}) does not reach past t = {t_end}: nothing to cut"
+    );
+    let r = run_to(&mut sim, t_end);
+    assert!(
+        (sim.time - t_end).abs() <= 1e-12 * t_end,
+        "ended at t = {}, not {t_end}",
+        sim.time
+    );
+    let (e_aimed, e_cut) = (aimed.diagnostics().total, sim.diagnostics().total);
+    common::figure(
+        "bins",
+        "end time inside a block",
+        format!(
+            "block to {:.4}, cut at {t_end}: energy drift {:.2e} (aimed from the start {:.2e})",
+            block.start + block.len,
+            r.drift,
+            (e_aimed - e0) / e0
+        ),
+    );
+    assert!(
+        r.drift.abs() <= 1e-3 && ((e_cut - e_aimed) / e0).abs() <= 1e-3,
+        "energy after the cut {e_cut} against {e_aimed} aimed (E0 = {e0})"
+    );
+}

@@ -979,18 +979,8 @@ fn resume_typed<T: Real, const D: usize>(
     if let Some(m) = max_steps {
         plan.max_steps = m;
     }
-    // A block of time bins, once open, runs to its end (it was opened to
-    // end by the old end time at the latest).
-    if let (Some(t), Some(b)) = (t_end, sim.block) {
-        let end = b.time_at(simd_sph::timebins::TICKS);
-        if t < end {
-            bail!(
-                "--t-end {t}: the checkpoint at t = {} is inside a block of time bins that \
-                 ends at t = {end}; a resumed run can end there or later, not before",
-                sim.time
-            );
-        }
-    }
+    // An earlier end inside an open block of time bins is fine: the
+    // library cuts the steps reaching past it, so the particles meet there.
     for f in &plan.formats {
         f.check_available()?;
     }

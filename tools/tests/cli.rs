@@ -542,7 +542,7 @@ fn bins_run_counts_updates() {
 /// With bins, a run resumed from a checkpoint written inside a block of
 /// time bins (between two sub-steps, particles unsynchronised) ends
 /// bitwise identical to an uninterrupted one, diagnostics included; a new
-/// end time before the open block's end is refused.
+/// end time inside the open block is met with every particle synchronised.
 #[test]
 fn bins_resume_mid_block_is_bitwise_identical() {
     let n = 32.0 * 32.0;
@@ -580,8 +580,22 @@ fn bins_resume_mid_block_is_bitwise_identical() {
         let (names, rows) = diagnostics(&b);
         let active = names.iter().position(|c| c == "active").unwrap();
         assert!(rows[28][active] < n, "{precision}: step 28 at a sync point");
-        let e = fails(&["resume", b.to_str().unwrap(), "--t-end", "0.008"]);
-        assert!(e.contains("inside a block of time bins"), "{e}");
+        // An earlier end inside the open block: the steps are cut there
+        // (in a copy of the run, which goes on below).
+        let c = dir(&format!("bins-earlier-{precision}"));
+        std::fs::create_dir_all(&c).unwrap();
+        for f in std::fs::read_dir(&b).unwrap() {
+            let f = f.unwrap().path();
+            if f.is_file() {
+                std::fs::copy(&f, c.join(f.file_name().unwrap())).unwrap();
+            }
+        }
+        ok(&["resume", c.to_str().unwrap(), "--t-end", "0.008"]);
+        let (names, rows) = diagnostics(&c);
+        let t = names.iter().position(|c| c == "t").unwrap();
+        let last = rows.last().unwrap();
+        assert_eq!(last[t], 0.008, "{precision}: the earlier end was not met");
+        assert_eq!(last[active], n, "{precision}: not synchronised at the end");
         ok(&["resume", b.to_str().unwrap(), "--max-steps", "1000000"]);
         assert_eq!(
             read(&a.join("final.csv")),
