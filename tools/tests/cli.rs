@@ -590,7 +590,14 @@ fn bins_resume_mid_block_is_bitwise_identical() {
                 std::fs::copy(&f, c.join(f.file_name().unwrap())).unwrap();
             }
         }
-        ok(&["resume", c.to_str().unwrap(), "--t-end", "0.008"]);
+        ok(&[
+            "resume",
+            c.to_str().unwrap(),
+            "--t-end",
+            "0.008",
+            "--max-steps",
+            "1000000",
+        ]);
         let (names, rows) = diagnostics(&c);
         let t = names.iter().position(|c| c == "t").unwrap();
         let last = rows.last().unwrap();
