@@ -141,6 +141,8 @@ pub struct Simulation<T: Real, const D: usize> {
     cell_mark: Vec<u8>,
     /// Per cell, the (shortest, longest) span of its particles.
     cell_span: Vec<(u64, u64)>,
+    /// Whether the limiter woke any particle up.
+    woke: AtomicBool,
     /// Per particle, whether the limiter woke it up.
     wake: Vec<AtomicBool>,
     /// Per updated particle, its next step (the limiter's output).
@@ -506,11 +508,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// kicks. The block is the shortest step times the largest power of
     /// two that fits the longest, and ends at `t_max` at the latest.
     fn open_block(&mut self, t_max: f64) -> Result<()> {
-        // The limiter's neighbours (the grid of the last step is gone after
-        // a restore, or stale if the caller moved particles).
-        self.rebuild_grid()?;
         let n = self.particles.len();
-        let dts = self.particle_dts()?;
+        let mut dts = self.particle_dts()?;
         let longest = dts.iter().copied().fold(0.0, f64::max);
         let shortest = dts.iter().copied().fold(f64::INFINITY, f64::min);
         // The shortest step times a power of two: the particles that set
@@ -554,7 +553,22 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         self.updating.clear();
         self.updating.extend(0..n as u32);
-        self.limit_steps();
+        if self.span.iter().all(|&s| s == self.span[0]) {
+            // One step for all: nothing to limit (a uniform flow).
+            self.new_steps.clone_from(&self.span);
+        } else {
+            // The limiter's neighbours (the grid of the last step is gone
+            // after a restore, or stale if the caller moved particles); the
+            // sort may reorder the particles, and their steps with them.
+            self.rebuild_grid()?;
+            dts = self.particle_dts()?;
+            self.span.clear();
+            self.span.extend(
+                dts.iter()
+                    .map(|&dt| timebins::ticks_for(len, dt).unwrap_or(1)),
+            );
+            self.limit_steps();
+        }
         let p = &mut self.particles;
         for (i, &s) in self.new_steps.iter().enumerate() {
             p.step_begin[i] = 0;
@@ -615,13 +629,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         for _ in 0..=64 {
             timebins::cell_spans(&self.grid, &self.span, &mut self.cell_span);
             let p = &self.particles;
-            let (grid, span, cell_span, list, steps, wake) = (
+            let (grid, span, cell_span, list, steps, wake, woke) = (
                 &self.grid,
                 &self.span,
                 &self.cell_span,
                 &self.updating,
                 &mut self.new_steps,
                 &self.wake,
+                &self.woke,
             );
             let listed = |b: usize| match self.block {
                 Some(bl) => p.step_end[b] == bl.tick,
@@ -629,7 +644,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             };
             in_pool(&self.pool, || {
                 timebins::limit(
-                    grid, &p.pos, &p.h, list, span, cell_span, ratio, steps, wake, listed,
+                    grid, &p.pos, &p.h, list, span, cell_span, ratio, steps, wake, woke, listed,
                 )
             });
             let mut changed = false;
@@ -685,6 +700,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// kick (and of the drift with it) for the time they will not run is
     /// taken back.
     fn wake_up(&mut self, block: &Block) {
+        if !self.woke.swap(false, Ordering::Relaxed) {
+            return;
+        }
         let first = self
             .particles
             .step_end
@@ -726,18 +744,23 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             return 1;
         };
         let p = &self.particles;
-        let mut used = 0u64;
-        for (b, e) in p.step_begin.iter().zip(&p.step_end) {
-            used |= 1 << (63 - (e - b).max(1).leading_zeros());
-        }
+        let used = in_pool(&self.pool, || {
+            (p.step_begin.par_iter(), p.step_end.par_iter())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|(b, e)| 1u64 << (63 - (e - b).max(1).leading_zeros()))
+                .reduce(|| 0, |x, y| x | y)
+        });
         used.count_ones() as usize
     }
 
     /// Drifts every particle from tick `from` to `to` (see `timebins::drift`).
     fn drift_bins(&mut self, block: &Block, from: u64, to: u64) {
-        let p = &mut self.particles;
+        let (p, since_mid) = (&mut self.particles, &mut self.h_sample_t);
         let domain = &self.domain;
-        in_pool(&self.pool, || timebins::drift(block, from, to, domain, p));
+        in_pool(&self.pool, || {
+            timebins::drift(block, from, to, domain, p, since_mid)
+        });
     }
 
     /// The half kicks of the updated particles: closing their step (with
@@ -1191,21 +1214,35 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// sample of at most 4096 h, taken at a fixed stride.
     fn check_h(&mut self) -> Result<f64> {
         let p = &self.particles;
-        let (mut imax, mut hmax) = (0, T::splat(Default::default()));
-        for (i, &h) in p.h.iter().enumerate() {
-            if !(h.is_finite() && h > T::splat(Default::default())) {
-                return Err(Error::InvalidValue {
-                    id: p.id[i],
-                    index: i,
-                    field: "h",
-                    value: h.to_f64(),
-                    expected: "finite and positive",
-                });
-            }
-            if h > hmax {
-                hmax = h;
-                imax = i;
-            }
+        let zero = T::splat(Default::default());
+        // The first bad h, else the first largest (the same for any split).
+        let (bad, imax, hmax) = in_pool(&self.pool, || {
+            p.h.par_iter()
+                .enumerate()
+                .with_min_len(MIN_LEN)
+                .map(|(i, &h)| (!(h.is_finite() && h > zero), i, h))
+                .reduce(
+                    || (false, usize::MAX, zero),
+                    |x, y| {
+                        let first = if x.1 <= y.1 { (x, y) } else { (y, x) };
+                        match first {
+                            (a, _) if a.0 => a,
+                            (_, b) if b.0 => b,
+                            (a, b) if b.2 > a.2 => b,
+                            (a, _) => a,
+                        }
+                    },
+                )
+        });
+        if bad {
+            let h = p.h[imax];
+            return Err(Error::InvalidValue {
+                id: p.id[imax],
+                index: imax,
+                field: "h",
+                value: h.to_f64(),
+                expected: "finite and positive",
+            });
         }
         let mut limit = f64::INFINITY;
         for k in 0..D {
@@ -1309,14 +1346,24 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.density_out.resize_with(slots, Vec::new);
         // rho is computed in the particles' own buffer, lent to the passes.
         std::mem::swap(&mut self.particles.rho, &mut self.density_out[0]);
+        // Where most particles are updated, one symmetric pass serves all
+        // and refreshes every inactive one; else gathers over the updated
+        // ones and the inactive ones near them.
+        let symmetric = !partial || 2 * self.updating.len() > n;
         if partial {
-            self.refresh_neighbours_density();
+            if symmetric {
+                let tick = self.block.map_or(u64::MAX, |b| b.tick);
+                let end = &self.particles.step_end;
+                self.ring.clear();
+                self.ring
+                    .extend((0..n as u32).filter(|&i| end[i as usize] != tick));
+            } else {
+                self.refresh_neighbours_density();
+            }
         }
         self.active.clear();
         self.active.extend_from_slice(&self.updating);
-        // Only the updated particles are written: a symmetric pass would
-        // write the others' sums too.
-        self.density_pass(!partial);
+        self.density_pass(symmetric);
         // Bracket of the root per active particle (aligned with `active`).
         let open = (T::splat(Default::default()), T::from_f64(f64::INFINITY));
         self.bracket.clear();
@@ -1608,6 +1655,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             cell_mark: Vec::new(),
             h_sample_t: Vec::new(),
             wake: Vec::new(),
+            woke: AtomicBool::new(false),
             new_steps: Vec::new(),
             switched: Vec::new(),
             updates: 0,

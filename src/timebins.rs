@@ -99,8 +99,8 @@ pub fn ratio_cap(step: u64, ratio: f64) -> u64 {
 /// takes no step longer than `ratio` times the shortest step among its
 /// neighbours (`span` holds every particle's step length, the listed ones'
 /// candidates included), written into `steps` (aligned with `list`); and
-/// `wake[j]` is set for every particle j outside the list whose step is
-/// longer than `ratio` times a listed neighbour's new one. Neighbours are
+/// `wake[j]` (and `woke`) is set for every particle j outside the list
+/// whose step is longer than `ratio` times a listed neighbour's new one. Neighbours are
 /// the pairs within the larger support radius (the passes' criterion).
 /// `cell_span[c]` is the (shortest, longest) span in cell c: cells that
 /// cannot change the answer are skipped without looking at their particles.
@@ -116,6 +116,7 @@ pub fn limit<T: Real, const D: usize>(
     ratio: f64,
     steps: &mut Vec<u64>,
     wake: &[AtomicBool],
+    woke: &AtomicBool,
     is_listed: impl Fn(usize) -> bool + Sync,
 ) {
     assert!(
@@ -146,6 +147,7 @@ pub fn limit<T: Real, const D: usize>(
                 |b| {
                     if span[b] > cap && !is_listed(b) {
                         wake[b].store(true, Ordering::Relaxed);
+                        woke.store(true, Ordering::Relaxed);
                     }
                 },
             );
@@ -222,6 +224,7 @@ pub fn drift<T: Real, const D: usize>(
     to: u64,
     domain: &Domain<T, D>,
     p: &mut Particles<T, D>,
+    since_mid: &mut Vec<T>,
 ) {
     const MIN_LEN: usize = 4096;
     let Particles {
@@ -243,37 +246,41 @@ pub fn drift<T: Real, const D: usize>(
     let dt = T::from_f64((to - from) as f64 * tick);
     let (one, half, fifth) = (T::from_f64(1.0), T::from_f64(0.5), T::from_f64(0.2));
     let d = T::from_f64(D as f64);
-    (rho.par_iter_mut(), h.par_iter_mut(), drho_dt.par_iter())
+    // Time from the middle of each particle's step to `to`, once.
+    (begin.par_iter(), end.par_iter())
         .into_par_iter()
         .with_min_len(MIN_LEN)
-        .for_each(|(rho, h, &drho)| {
+        .map(|(&b, &e)| T::from_f64((to as f64 - 0.5 * (b as f64 + e as f64)) * tick))
+        .collect_into_vec(since_mid);
+    let since_mid = &since_mid[..];
+    (
+        (rho.par_iter_mut(), h.par_iter_mut(), drho_dt.par_iter()),
+        (u_pred.par_iter_mut(), u.par_iter(), du_dt.par_iter()),
+        since_mid.par_iter(),
+    )
+        .into_par_iter()
+        .with_min_len(MIN_LEN)
+        .for_each(|((rho, h, &drho), (up, &u, &du), &s)| {
             // Per dimension, clamped as the global step's first guess of h;
             // exp to second order (w is small: the step is a Courant step).
             let w = (dt * drho / (d * *rho)).max(-fifth).min(fifth);
             *rho *= one + d * w * (one + half * d * w);
             *h *= one - w * (one - half * w);
+            *up = u + du * s;
         });
-    let (vel, acc, u, du_dt, begin, end) = (&*vel, &*acc, &*u, &*du_dt, &*begin, &*end);
-    let dt = T::from_f64((to - from) as f64 * tick);
-    let since_mid = |i: usize| {
-        let mid = 0.5 * (begin[i] as f64 + end[i] as f64);
-        T::from_f64((to as f64 - mid) * tick)
-    };
     for k in 0..D {
-        (pos[k].par_iter_mut(), vel_pred[k].par_iter_mut())
+        (
+            pos[k].par_iter_mut(),
+            vel_pred[k].par_iter_mut(),
+            (vel[k].par_iter(), acc[k].par_iter(), since_mid.par_iter()),
+        )
             .into_par_iter()
-            .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(i, (x, vp))| {
-                *x = domain.wrap(k, *x + vel[k][i] * dt);
-                *vp = vel[k][i] + acc[k][i] * since_mid(i);
+            .for_each(|(x, vp, (&v, &a, &s))| {
+                *x = domain.wrap(k, *x + v * dt);
+                *vp = v + a * s;
             });
     }
-    u_pred
-        .par_iter_mut()
-        .enumerate()
-        .with_min_len(MIN_LEN)
-        .for_each(|(i, up)| *up = u[i] + du_dt[i] * since_mid(i));
 }
 
 #[cfg(test)]

@@ -537,6 +537,11 @@ fn parse_max_step_ratio(s: &str) -> Result<MaxStepRatio, String> {
     Ok(MaxStepRatio(Some(r)))
 }
 
+/// The problems whose time steps span decades: bins by default.
+fn blast(problem: Option<Problem>) -> bool {
+    matches!(problem, Some(Problem::Sedov | Problem::Noh))
+}
+
 /// `--timestep`'s help, with the library's default.
 fn timestep_help() -> String {
     let default = match Config::new(2, 5.0 / 3.0).timestep {
@@ -546,7 +551,7 @@ fn timestep_help() -> String {
     format!(
         "How particles share the time step: global (one step for all) or bins \
          (individual power-of-two steps, only the particles whose step ends are \
-         computed) [default: {default}]"
+         computed) [default: bins for sedov and noh, else {default}]"
     )
 }
 
@@ -629,10 +634,15 @@ fn config(args: &RunArgs, dim: usize, gamma: f64) -> Config {
         c.cfl = x;
     }
     c.fixed_dt = args.dt;
-    // Without --timestep the library's default stands.
+    // Without --timestep: bins for the blasts, whose time steps span
+    // decades (README job, Sedov 128^2: 5.9 s against 7.4 s, 243 against
+    // 1295 full-box updates); elsewhere the library's default, the global
+    // step (bins cost 9-18% more on the uniform box and KH, where every
+    // particle needs about the same step: BENCHMARKS.md).
     match args.timestep {
         Some(TimestepName::Global) => c.timestep = TimeStepping::Global,
         Some(TimestepName::Bins) => c.timestep = TimeStepping::Bins,
+        None if blast(args.problem) => c.timestep = TimeStepping::Bins,
         None => {}
     }
     if let Some(MaxStepRatio(r)) = args.max_step_ratio {
