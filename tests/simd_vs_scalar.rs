@@ -183,8 +183,10 @@ fn sedov_state_matches<T: Real>() {
     let (rlo, rhi) = reaches
         .iter()
         .fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
+    // Reaches sit on link levels (grid.rs): the smallest is just short of
+    // one cell, so a spread of 2.5 means wide and narrow stencils.
     assert!(
-        rhi > 2.0 * grid.cell_size[0].to_f64() && rhi / rlo > 3.0,
+        rhi > 2.0 * grid.cell_size[0].to_f64() && rhi / rlo > 2.5,
         "cell reaches {rlo}..{rhi} with cells {:?}: wide stencils not exercised",
         grid.cell_size
     );

@@ -108,14 +108,16 @@ fn quick_bench_prints_one_table() {
         check_ratio(row, i, "vs 1 thread", col("vs 1 thread"), threads == "2");
         let steps: usize = row[col("steps")].parse().unwrap();
         if whole {
-            // The throughput of the run summary: particle-updates / wall,
-            // N * steps with the (default) global step.
+            // The throughput of the run summary: particle-updates / wall.
+            // The Sedov job runs on time bins (the command line's default
+            // for sedov), so a step updates N particles at most, and the
+            // cheapest bins at least one in 2^10 of them here.
             let rate = number(row, i, "M updates/s", col("M updates/s"));
             let wall = number(row, i, "wall s", col("wall s"));
-            let expect = n as f64 * steps as f64 / wall / 1e6;
+            let whole_box = n as f64 * steps as f64 / wall / 1e6;
             assert!(
-                (rate / expect - 1.0).abs() < 0.02,
-                "row {i}: {rate} M updates/s, N * steps / wall = {expect}"
+                rate <= whole_box * 1.02 && rate >= whole_box / 1024.0,
+                "row {i}: {rate} M updates/s, N * steps / wall = {whole_box}"
             );
             // SIMD rows: the whole job to t = 0.1; scalar: its first quarter.
             let whole_job: usize = rows[i - i % 3 + 1][col("steps")].parse().unwrap();
@@ -147,7 +149,14 @@ fn quick_bench_prints_one_table() {
         .and_then(|w| w.parse().ok())
         .unwrap_or_else(|| panic!("no particle-updates in {run}"));
     let n: usize = rows[1][col("N")].parse().unwrap();
-    assert_eq!(updates, n * steps.parse::<usize>().unwrap(), "{run}");
+    assert!(updates <= n * steps.parse::<usize>().unwrap(), "{run}");
+    let rate: f64 = rows[1][col("M updates/s")].parse().unwrap();
+    let wall: f64 = rows[1][col("wall s")].parse().unwrap();
+    let counted = rate * 1e6 * wall;
+    assert!(
+        (counted / updates as f64 - 1.0).abs() < 0.05,
+        "bench counts {counted} particle-updates, the run {updates}\n{out}\n{run}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 
