@@ -111,7 +111,8 @@ pub struct Simulation<T: Real, const D: usize> {
     pub updates: u64,
     /// With bins, the block of time the particles' steps are counted in;
     /// None where every particle is synchronised (between blocks, and
-    /// always with a global step).
+    /// always with a global step). After `restore`, set it with
+    /// [`Simulation::set_block`], which checks it.
     pub block: Option<Block>,
     grid: CellGrid<T, D>,
     scratch: Vec<T>,
@@ -349,6 +350,47 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             });
         }
         self.step_dt(self.next_dt)
+    }
+
+    /// Sets the block of time bins a restored simulation is in (None:
+    /// synchronised), after checking it against the particles: a finite
+    /// start and positive length, a tick inside it at the simulation's
+    /// time, and every particle in a step that holds the tick. `restore`
+    /// leaves the block None; a state saved between two ticks of a block
+    /// needs it back, or the half-kicked velocities would be taken for
+    /// synchronised ones.
+    pub fn set_block(&mut self, block: Option<Block>) -> Result<()> {
+        let Some(b) = block else {
+            self.block = None;
+            return Ok(());
+        };
+        if !(b.start.is_finite() && b.len.is_finite() && b.len > 0.0 && b.tick < TICKS)
+            || b.time_at(b.tick) != self.time
+        {
+            return Err(Error::InvalidConfig {
+                name: "block",
+                value: format!("{b:?}"),
+                reason: format!(
+                    "needs a finite start, a positive length, a tick below {TICKS} and the \
+                     simulation's time t = {} at its tick",
+                    self.time
+                ),
+            });
+        }
+        let p = &self.particles;
+        if let Some(i) = (0..p.len()).find(|&i| {
+            !(p.step_begin[i] <= b.tick && b.tick < p.step_end[i] && p.step_end[i] <= TICKS)
+        }) {
+            return Err(Error::InvalidValue {
+                id: p.id[i],
+                index: i,
+                field: "step_end",
+                value: p.step_end[i] as f64,
+                expected: "a step (step_begin..step_end) that holds the block's tick",
+            });
+        }
+        self.block = Some(b);
+        Ok(())
     }
 
     /// Whether steps run on time bins (also to finish a block begun with

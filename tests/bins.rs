@@ -741,7 +741,19 @@ fn resume_with_bins_bitwise() {
         sim.next_dt,
     )
     .unwrap();
-    resumed.block = sim.block;
+    // A block that does not fit the particles is refused, naming one.
+    let mut wrong = block;
+    wrong.tick = sim.particles.step_end.iter().copied().max().unwrap();
+    wrong.start = sim.time - wrong.tick as f64 * wrong.tick_len();
+    match resumed.set_block(Some(wrong)) {
+        Err(simd_sph::Error::InvalidValue { field, .. }) => assert_eq!(field, "step_end"),
+        Err(e) => panic!("refused {wrong:?} for another reason: {e}"),
+        Ok(()) => panic!(
+            "took a block at tick {} that the steps do not hold",
+            wrong.tick
+        ),
+    }
+    resumed.set_block(sim.block).unwrap();
     resumed.updates = sim.updates;
     let at = (sim.steps, sim.time);
     sim.run_until(T_END, |_, _| true).unwrap();

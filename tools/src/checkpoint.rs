@@ -596,7 +596,7 @@ pub fn load<T: Real, const D: usize>(
         .map_err(|e| r.err(e.to_string()))?;
     // Formats before 5 hold global steps only, N updates each.
     sim.updates = updates.unwrap_or_else(|| steps.saturating_mul(n as u64));
-    sim.block = block;
+    sim.set_block(block).map_err(|e| r.err(e.to_string()))?;
     Ok((sim, settings))
 }
 
