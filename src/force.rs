@@ -144,24 +144,6 @@ pub fn derive<T: Real>(h: &[T], rho: &[T], pressure: &[T], h_inv: &mut [T], p_ov
     }
 }
 
-/// The grad-h form's P / (Omega rho^2): divides `p_over_rho2` by
-/// Omega = 1 + h / (d rho) d rho/dh of each particle (Springel and Hernquist
-/// 2002, in the support-radius h, for which the same formula holds).
-/// Omega is kept at or above 0.2: a particle whose density falls steeply
-/// with h (an isolated one) would otherwise get an unbounded pressure force.
-pub fn divide_by_omega<T: Real, const D: usize>(
-    h: &[T],
-    rho: &[T],
-    drho_dh: &[T],
-    p_over_rho2: &mut [T],
-) {
-    let inv_d = 1.0 / D as f64;
-    for i in 0..h.len() {
-        let omega = 1.0 + inv_d * h[i].to_f64() * drho_dh[i].to_f64() / rho[i].to_f64();
-        p_over_rho2[i] = T::from_f64(p_over_rho2[i].to_f64() / omega.max(0.2));
-    }
-}
-
 /// What the force pair needs of a particle.
 #[derive(Clone, Copy)]
 pub struct ForceParticle<V, const D: usize> {

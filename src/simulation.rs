@@ -134,8 +134,9 @@ pub struct Simulation<T: Real, const D: usize> {
     partial: bool,
     /// Per particle, its step length (the limiter's input).
     span: Vec<u64>,
-    /// Scratch of per-particle values (the new Omega).
-    h_sample_t: Vec<T>,
+    /// Scratch of one value per particle (the new Omega; the drift's time
+    /// from the middle of each particle's step).
+    per_particle: Vec<T>,
     /// With bins, the inactive particles whose density is refreshed.
     ring: Vec<u32>,
     /// Per cell, a mark (scratch of `select_ring`).
@@ -798,7 +799,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
 
     /// Drifts every particle from tick `from` to `to` (see `timebins::drift`).
     fn drift_bins(&mut self, block: &Block, from: u64, to: u64) {
-        let (p, since_mid) = (&mut self.particles, &mut self.h_sample_t);
+        let (p, since_mid) = (&mut self.particles, &mut self.per_particle);
         let domain = &self.domain;
         in_pool(&self.pool, || {
             timebins::drift(block, from, to, domain, p, since_mid)
@@ -1104,8 +1105,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         Ok(())
     }
 
-    /// Omega = 1 + h/(d rho) d rho/dh of the updated particles (floored at
-    /// 0.2), from the density pass.
+    /// Omega = 1 + h/(d rho) d rho/dh of the updated particles, from the
+    /// density pass (Springel and Hernquist 2002, in the support-radius h,
+    /// for which the same formula holds); the grad-h form divides P/rho^2
+    /// by it. Kept at or above 0.2: a particle whose density falls steeply
+    /// with h (an isolated one) would otherwise get an unbounded pressure
+    /// force.
     fn update_omega(&mut self) {
         let inv_d = 1.0 / D as f64;
         let (p, drho_dh) = (&mut self.particles, &self.density_out[1]);
@@ -1118,7 +1123,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 p.omega[i as usize] = omega(i as usize);
             }
         } else {
-            let values = &mut self.h_sample_t;
+            let values = &mut self.per_particle;
             in_pool(&self.pool, || {
                 (0..p.len())
                     .into_par_iter()
@@ -1695,7 +1700,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             cell_span: Vec::new(),
             ring: Vec::new(),
             cell_mark: Vec::new(),
-            h_sample_t: Vec::new(),
+            per_particle: Vec::new(),
             wake: Vec::new(),
             woke: AtomicBool::new(false),
             new_steps: Vec::new(),
