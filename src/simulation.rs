@@ -141,6 +141,8 @@ pub struct Simulation<T: Real, const D: usize> {
     ring: Vec<u32>,
     /// Per cell, a mark (scratch of `select_ring`).
     cell_mark: Vec<u8>,
+    /// Per particle, its own step (scratch of `open_block`).
+    dts: Vec<f64>,
     /// Per cell, the (shortest, longest) span of its particles.
     cell_span: Vec<(u64, u64)>,
     /// Whether the limiter woke any particle up.
@@ -552,7 +554,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// two that fits the longest, and ends at `t_max` at the latest.
     fn open_block(&mut self, t_max: f64) -> Result<()> {
         let n = self.particles.len();
-        let mut dts = self.particle_dts()?;
+        // The scratch is taken out while the steps are set (and dropped on
+        // an error).
+        let mut dts = std::mem::take(&mut self.dts);
+        self.particle_dts(&mut dts)?;
         let longest = dts.iter().copied().fold(0.0, f64::max);
         let shortest = dts.iter().copied().fold(f64::INFINITY, f64::min);
         // The shortest step times a power of two: the particles that set
@@ -604,7 +609,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             // after a restore, or stale if the caller moved particles); the
             // sort may reorder the particles, and their steps with them.
             self.rebuild_grid()?;
-            dts = self.particle_dts()?;
+            self.particle_dts(&mut dts)?;
             self.span.clear();
             self.span.extend(
                 dts.iter()
@@ -618,20 +623,21 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             p.step_end[i] = s;
         }
         self.block = Some(block);
+        self.dts = dts;
         self.kick_active(&block, Kick::Open)
     }
 
     /// Each particle's own step: the Courant condition on its signal
     /// velocity and the limit on the fall of u (see `courant_dt`).
-    fn particle_dts(&self) -> Result<Vec<f64>> {
+    fn particle_dts(&self, dts: &mut Vec<f64>) -> Result<()> {
         let p = &self.particles;
         let (cfl, evolves) = (self.config.cfl, self.config.eos.evolves_energy());
-        let dts: Vec<f64> = in_pool(&self.pool, || {
+        in_pool(&self.pool, || {
             (0..p.len())
                 .into_par_iter()
                 .with_min_len(MIN_LEN)
                 .map(|i| particle_dt(p, i, cfl, evolves))
-                .collect()
+                .collect_into_vec(dts)
         });
         if let Some(i) = dts.iter().position(|dt| !(dt.is_finite() && *dt > 0.0)) {
             return Err(Error::InvalidValue {
@@ -643,7 +649,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                            static gas needs a fixed global dt)",
             });
         }
-        Ok(dts)
+        Ok(())
     }
 
     /// The limiter over `self.updating` (their candidate steps in
@@ -1698,6 +1704,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             partial: false,
             span: Vec::new(),
             cell_span: Vec::new(),
+            dts: Vec::new(),
             ring: Vec::new(),
             cell_mark: Vec::new(),
             per_particle: Vec::new(),
