@@ -156,6 +156,10 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// exceeds half a periodic box.
     pub fn plan(&mut self, domain: &Domain<T, D>, pos: &[Vec<T>; D], support: T) -> Result<()> {
         self.requested = 0.0;
+        // New cells: the ranges must be filled anew even where every
+        // particle keeps its cell number.
+        self.cell_start.clear();
+        self.cell_end.clear();
         let n = pos[0].len();
         let k = self.reach as f64;
         let s = support.to_f64();
@@ -619,7 +623,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         self.cell_of = cells;
         if self.keys.par_windows(2).all(|w| w[0] <= w[1]) {
             // Already in order (a gas that did not move across cells).
-            let moved = self.cell_of != self.sorted_cells;
+            let moved = self.cell_of != self.sorted_cells || self.cell_start.is_empty();
             if moved {
                 self.fill_ranges();
             }
