@@ -489,16 +489,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
             cut = Some(end);
         }
-        let p = &self.particles;
         let now = block.tick;
-        let next = in_pool(&self.pool, || {
-            p.step_end
-                .par_iter()
-                .with_min_len(MIN_LEN)
-                .copied()
-                .min()
-                .unwrap_or(TICKS)
-        });
+        let next = self.next_end();
+        let p = &self.particles;
         if let Some(i) = (next <= now || next > TICKS)
             .then(|| p.step_end.iter().position(|&e| e == next))
             .flatten()
@@ -536,13 +529,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.kick_active(&block, Kick::Open)?;
         self.wake_up(&block);
         self.stats.bins = self.count_bins(Some(&block));
-        let first = self
-            .particles
-            .step_end
-            .iter()
-            .copied()
-            .min()
-            .unwrap_or(TICKS);
+        let first = self.next_end();
         self.next_dt = (first - next) as f64 * block.tick_len();
         Ok(())
     }
@@ -752,13 +739,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if !self.woke.swap(false, Ordering::Relaxed) {
             return;
         }
-        let first = self
-            .particles
-            .step_end
-            .iter()
-            .copied()
-            .min()
-            .unwrap_or(TICKS);
+        let first = self.next_end();
         for i in 0..self.particles.len() {
             if self.wake[i].swap(false, Ordering::Relaxed) && self.particles.step_end[i] > first {
                 self.cut_step(block, i, first);
@@ -785,6 +766,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             p.u[i] = T::from_f64(p.u[i].to_f64() - p.du_dt[i].to_f64() * back);
         }
         p.step_end[i] = end;
+    }
+
+    /// The next tick at which some particle's step ends (with bins).
+    fn next_end(&self) -> u64 {
+        let end = &self.particles.step_end;
+        in_pool(&self.pool, || {
+            end.par_iter()
+                .with_min_len(MIN_LEN)
+                .copied()
+                .min()
+                .unwrap_or(TICKS)
+        })
     }
 
     /// The number of distinct step lengths in use (with bins).
