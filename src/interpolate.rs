@@ -11,7 +11,7 @@ use crate::domain::Domain;
 use crate::engine::{self, Accum, Geometry, Interaction};
 use crate::error::{Error, Result};
 use crate::grid::CellGrid;
-use crate::kernel::{self, pow_dim, shape, sigma};
+use crate::kernel::{self, pow_dim, shape, sigma, KernelKind};
 use crate::particles::Particles;
 use crate::real::{c, Num, Real};
 
@@ -232,48 +232,153 @@ pub fn to_grid<T: Real, const D: usize>(
     };
     let mut out = vec![0.0; total];
     let step: [f64; D] = std::array::from_fn(|k| (grid.hi[k] - grid.lo[k]) / grid.dims[k] as f64);
+    let weights = spread_weights(p, field)?;
     for b in 0..p.len() {
-        let h = p.h[b].to_f64();
-        let rho = p.rho[b].to_f64();
-        if !(h > 0.0 && rho > 0.0) {
-            return Err(Error::InvalidValue {
-                id: p.id[b],
-                index: b,
-                field: if h > 0.0 { "rho" } else { "h" },
-                value: if h > 0.0 { rho } else { h },
-                expected: "positive (run a density pass before interpolating)",
-            });
+        let (weight, h) = weights[b];
+        let x: [f64; D] = std::array::from_fn(|k| p.pos[k][b].to_f64());
+        for_each_image(domain, x, |x| scatter(&mut out, grid, &step, x, h, weight));
+    }
+    Ok(out)
+}
+
+/// Per particle, m/rho A and h of the scatter form; refuses a particle
+/// without a density.
+fn spread_weights<T: Real, const D: usize>(
+    p: &Particles<T, D>,
+    field: &[T],
+) -> Result<Vec<(f64, f64)>> {
+    (0..p.len())
+        .map(|b| {
+            let h = p.h[b].to_f64();
+            let rho = p.rho[b].to_f64();
+            if !(h > 0.0 && rho > 0.0) {
+                return Err(Error::InvalidValue {
+                    id: p.id[b],
+                    index: b,
+                    field: if h > 0.0 { "rho" } else { "h" },
+                    value: if h > 0.0 { rho } else { h },
+                    expected: "positive (run a density pass before interpolating)",
+                });
+            }
+            Ok((p.mass[b].to_f64() / rho * field[b].to_f64(), h))
+        })
+        .collect()
+}
+
+/// Calls `f` with x and every periodic image of x one box length away on
+/// the periodic axes (3^(periodic axes) points), so that a support near a
+/// face reaches points across it.
+fn for_each_image<T: Real, const D: usize>(
+    domain: &Domain<T, D>,
+    x: [f64; D],
+    mut f: impl FnMut([f64; D]),
+) {
+    let shifts = |k: usize| -> &'static [f64] {
+        if domain.periodic[k] {
+            &[-1.0, 0.0, 1.0]
+        } else {
+            &[0.0]
         }
-        let weight = p.mass[b].to_f64() / rho * field[b].to_f64();
-        // Every periodic image whose support can reach the grid.
-        let images = |k: usize| -> Vec<f64> {
-            let x = p.pos[k][b].to_f64();
-            if domain.periodic[k] {
-                let l = domain.length(k).to_f64();
-                vec![x - l, x, x + l]
-            } else {
-                vec![x]
-            }
-        };
-        let imgs: [Vec<f64>; D] = std::array::from_fn(images);
-        let mut combo = [0usize; D];
-        loop {
-            let x: [f64; D] = std::array::from_fn(|k| imgs[k][combo[k]]);
-            scatter(&mut out, grid, &step, x, h, weight);
-            // Next combination of images.
-            let mut k = 0;
-            while k < D {
-                combo[k] += 1;
-                if combo[k] < imgs[k].len() {
-                    break;
-                }
-                combo[k] = 0;
-                k += 1;
-            }
-            if k == D {
+    };
+    let len: [f64; D] = std::array::from_fn(|k| domain.length(k).to_f64());
+    let mut combo = [0usize; D];
+    loop {
+        f(std::array::from_fn(|k| x[k] + shifts(k)[combo[k]] * len[k]));
+        // Next combination of images.
+        let mut k = 0;
+        while k < D {
+            combo[k] += 1;
+            if combo[k] < shifts(k).len() {
                 break;
             }
+            combo[k] = 0;
+            k += 1;
         }
+        if k == D {
+            break;
+        }
+    }
+}
+
+/// Interpolates `field` (one value per particle, current order) at
+/// arbitrary `points` in the scatter form of [`to_grid`], A(x) = sum_b
+/// m_b/rho_b A_b W(|x - r_b|, h_b), with `kernel`; points outside a
+/// periodic box are wrapped into it. Needs rho and h. The points are put
+/// in buckets of the largest h, so each particle visits only the points
+/// within reach: O(N + M) for points spread like the particles.
+pub fn at_points<T: Real, const D: usize>(
+    p: &Particles<T, D>,
+    domain: &Domain<T, D>,
+    kernel: KernelKind,
+    field: &[T],
+    points: &[[f64; D]],
+) -> Result<Vec<f64>> {
+    if field.len() != p.len() {
+        return Err(Error::LengthMismatch {
+            field: "interpolated field",
+            expected: p.len(),
+            found: field.len(),
+        });
+    }
+    if let Some((i, k)) = (0..points.len())
+        .flat_map(|i| (0..D).map(move |k| (i, k)))
+        .find(|&(i, k)| !points[i][k].is_finite())
+    {
+        return Err(Error::InvalidConfig {
+            name: "points",
+            value: format!("{:?}", points[i]),
+            reason: format!("point {i} has a non-finite coordinate on axis {k}"),
+        });
+    }
+    let weights = spread_weights(p, field)?;
+    let mut out = vec![0.0; points.len()];
+    if points.is_empty() {
+        return Ok(out);
+    }
+    let wrapped: Vec<[f64; D]> = points
+        .iter()
+        .map(|x| std::array::from_fn(|k| domain.wrap(k, T::from_f64(x[k])).to_f64()))
+        .collect();
+    let size = weights.iter().fold(0.0f64, |m, w| m.max(w.1));
+    let lo: [f64; D] =
+        std::array::from_fn(|k| wrapped.iter().fold(f64::INFINITY, |m, x| m.min(x[k])));
+    let key = |x: f64, k: usize| ((x - lo[k]) / size).floor() as i64;
+    let mut buckets: std::collections::HashMap<[i64; D], Vec<u32>> = Default::default();
+    for (i, x) in wrapped.iter().enumerate() {
+        buckets
+            .entry(std::array::from_fn(|k| key(x[k], k)))
+            .or_default()
+            .push(i as u32);
+    }
+    for b in 0..p.len() {
+        let (weight, h) = weights[b];
+        let x: [f64; D] = std::array::from_fn(|k| p.pos[k][b].to_f64());
+        for_each_image(domain, x, |x| {
+            let first: [i64; D] = std::array::from_fn(|k| key(x[k] - h, k));
+            let last: [i64; D] = std::array::from_fn(|k| key(x[k] + h, k));
+            let mut cell = first;
+            loop {
+                for &i in buckets.get(&cell).map_or(&[][..], |v| &v[..]) {
+                    let y = &wrapped[i as usize];
+                    let r2: f64 = (0..D).map(|k| (y[k] - x[k]) * (y[k] - x[k])).sum();
+                    if r2 < h * h {
+                        out[i as usize] += weight * kernel.w(D, r2.sqrt(), h);
+                    }
+                }
+                let mut k = 0;
+                while k < D {
+                    cell[k] += 1;
+                    if cell[k] <= last[k] {
+                        break;
+                    }
+                    cell[k] = first[k];
+                    k += 1;
+                }
+                if k == D {
+                    break;
+                }
+            }
+        });
     }
     Ok(out)
 }

@@ -114,6 +114,10 @@ pub struct Simulation<T: Real, const D: usize> {
     /// always with a global step). After `restore`, set it with
     /// [`Simulation::set_block`], which checks it.
     pub block: Option<Block>,
+    /// An external acceleration per particle, indexed by id, added to the
+    /// SPH acceleration at every force computation (None: none); set with
+    /// [`Simulation::set_external_acceleration`].
+    external: Option<[Vec<T>; D]>,
     grid: CellGrid<T, D>,
     scratch: Vec<T>,
     density_out: Vec<Vec<T>>,
@@ -394,6 +398,82 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         self.block = Some(b);
         Ok(())
+    }
+
+    /// Sets (or with None removes) an external acceleration: one value
+    /// per particle and axis, indexed by particle id (so the ids must be
+    /// 0..n), added to the SPH acceleration from now on, including the
+    /// accelerations the next step starts from. It is not part of a
+    /// checkpoint. Refused mid-block (bins), where the particles' current
+    /// accelerations belong to different times.
+    pub fn set_external_acceleration(&mut self, acc: Option<[Vec<T>; D]>) -> Result<()> {
+        if let Some(b) = self.block {
+            return Err(Error::InvalidConfig {
+                name: "external acceleration",
+                value: format!("at t = {} inside the block from t = {}", self.time, b.start),
+                reason: "set it between blocks, where every particle is synchronised".into(),
+            });
+        }
+        let n = self.particles.len();
+        if let Some(a) = &acc {
+            for k in 0..D {
+                if a[k].len() != n {
+                    return Err(Error::LengthMismatch {
+                        field: ["external ax", "external ay", "external az"][k],
+                        expected: n,
+                        found: a[k].len(),
+                    });
+                }
+                if let Some(i) = a[k].iter().position(|x| !x.to_f64().is_finite()) {
+                    return Err(Error::InvalidValue {
+                        id: i as u64,
+                        index: self
+                            .particles
+                            .id
+                            .iter()
+                            .position(|&id| id == i as u64)
+                            .unwrap_or(i),
+                        field: ["external ax", "external ay", "external az"][k],
+                        value: a[k][i].to_f64(),
+                        expected: "finite",
+                    });
+                }
+            }
+            let p = &self.particles;
+            if let Some(i) = (0..n).find(|&i| p.id[i] >= n as u64) {
+                return Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "id",
+                    value: p.id[i] as f64,
+                    expected: "below the number of particles (an external acceleration is \
+                               indexed by id)",
+                });
+            }
+        }
+        // The current accelerations trade the old external part for the new.
+        let p = &mut self.particles;
+        for i in 0..n {
+            let id = p.id[i] as usize;
+            for k in 0..D {
+                let old = self
+                    .external
+                    .as_ref()
+                    .map_or(T::splat(Default::default()), |e| e[k][id]);
+                let new = acc
+                    .as_ref()
+                    .map_or(T::splat(Default::default()), |e| e[k][id]);
+                p.acc[k][i] = p.acc[k][i] - old + new;
+            }
+        }
+        self.external = acc;
+        Ok(())
+    }
+
+    /// The external acceleration, indexed by id (see
+    /// [`Simulation::set_external_acceleration`]).
+    pub fn external_acceleration(&self) -> Option<&[Vec<T>; D]> {
+        self.external.as_ref()
     }
 
     /// Whether steps run on time bins (also to finish a block begun with
@@ -1093,6 +1173,21 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             // to the pass (no second copy of them is kept).
             self.swap_force_outputs();
         }
+        if let Some(ext) = &self.external {
+            let p = &mut self.particles;
+            let n = p.len();
+            let mut add = |i: usize| {
+                let id = p.id[i] as usize;
+                for k in 0..D {
+                    p.acc[k][i] += ext[k][id];
+                }
+            };
+            if self.partial {
+                self.updating.iter().for_each(|&i| add(i as usize));
+            } else {
+                (0..n).for_each(add);
+            }
+        }
         if !self.config.eos.evolves_energy() {
             self.particles
                 .du_dt
@@ -1705,6 +1800,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             woke: AtomicBool::new(false),
             new_steps: Vec::new(),
             switched: Vec::new(),
+            external: None,
             updates: 0,
             block: None,
         }
