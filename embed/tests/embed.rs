@@ -5,7 +5,7 @@ use simd_sph_embed::{Arrays, Boundary, ErrorKind, Precision, Sim};
 
 /// A jittered periodic 2D box of n^2 particles at rest with a sound wave
 /// in x, given in a shuffled order (the library re-sorts them).
-fn wave(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<usize>) {
+fn wave(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
     let count = n * n;
     let mut order: Vec<usize> = (0..count).collect();
     // A fixed shuffle: multiplication by a unit mod count.
@@ -22,11 +22,11 @@ fn wave(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<usize>) {
     }
     let mass = vec![1.0 / count as f64; count];
     let u = vec![1.0; count];
-    (pos, vel, mass, u, order)
+    (pos, vel, mass, u)
 }
 
 fn box_sim(n: usize, precision: Precision, options: &[(&str, &str)]) -> Sim {
-    let (pos, vel, mass, u, _) = wave(n);
+    let (pos, vel, mass, u) = wave(n);
     let arrays = Arrays {
         pos: &pos,
         vel: &vel,
@@ -43,7 +43,7 @@ fn box_sim(n: usize, precision: Precision, options: &[(&str, &str)]) -> Sim {
 
 #[test]
 fn fields_come_back_in_the_callers_order() {
-    let (pos, vel, mass, _, _) = wave(24);
+    let (pos, vel, mass, _) = wave(24);
     // Masses that tell particles apart.
     let mut sim = box_sim(24, Precision::F64, &[("threads", "1")]);
     let tagged: Vec<f64> = (0..mass.len())
@@ -81,7 +81,7 @@ fn momentum_is_conserved_to_round_off_in_f64() {
 
 #[test]
 fn bad_input_names_the_particle_and_the_field() {
-    let (pos, vel, mut mass, u, _) = wave(8);
+    let (pos, vel, mut mass, u) = wave(8);
     mass[7] = -1.0;
     let arrays = Arrays {
         pos: &pos,
