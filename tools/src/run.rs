@@ -326,29 +326,18 @@ fn state(name: &str, v: &Option<Vec<f64>>, default: State) -> anyhow::Result<Sta
     }
 }
 
-/// Sod's left and right states (Sod 1978).
-const SOD_LEFT: State = State {
-    rho: 1.0,
-    v: 0.0,
-    p: 1.0,
-};
-const SOD_RIGHT: State = State {
-    rho: 0.125,
-    v: 0.0,
-    p: 0.1,
-};
+use simd_sph::problem::{self, ProblemOptions, SOD_LEFT, SOD_RIGHT};
 
-fn default_n(problem: Problem, dim: usize) -> usize {
-    match (problem, dim) {
-        (Problem::Sod, 1) => 800,
-        (Problem::Sod, _) => 200,
-        (Problem::Uniform, 1) => 4096,
-        (Problem::Uniform, 2) => 256,
-        (Problem::Uniform, _) => 32,
-        (Problem::Noh, 1) => 1000,
-        (_, 3) => 32,
-        (_, 1) => 1000,
-        _ => 128,
+impl From<Problem> for problem::Problem {
+    fn from(p: Problem) -> Self {
+        match p {
+            Problem::Sod => problem::Problem::Sod,
+            Problem::Sedov => problem::Problem::Sedov,
+            Problem::Kh => problem::Problem::Kh,
+            Problem::Gresho => problem::Problem::Gresho,
+            Problem::Noh => problem::Problem::Noh,
+            Problem::Uniform => problem::Problem::Uniform,
+        }
     }
 }
 
@@ -419,60 +408,28 @@ fn setup<T: Real, const D: usize>(
         ));
     }
     let problem = args.problem.expect("clap requires a problem without --ic");
-    let n = args.n.unwrap_or(default_n(problem, D));
-    let need_2d = |name: &str| -> anyhow::Result<()> {
-        if D != 2 {
-            bail!("the {name} problem is two-dimensional: use --dim 2");
-        }
-        Ok(())
-    };
-    let lattice = |default: ic::Lattice| args.lattice.map_or(default, ic::Lattice::from);
+    if problem::Problem::from(problem).only_2d() && D != 2 {
+        bail!(
+            "the {} problem is two-dimensional: use --dim 2",
+            problem::Problem::from(problem)
+        );
+    }
     if args.lattice.is_some() && matches!(problem, Problem::Sod | Problem::Uniform) {
         bail!("--lattice applies to sedov, gresho, kh and noh");
     }
-    let seed = args.seed;
-    let s: Setup<T, D> = match problem {
-        Problem::Sod => {
-            let left = state("left", &args.left, SOD_LEFT)?;
-            let right = state("right", &args.right, SOD_RIGHT)?;
-            ic::shock_tube(n, left, right, args.gamma.unwrap_or(1.4))?
-        }
-        Problem::Sedov => ic::sedov_with(
-            n,
-            args.energy,
-            1.0,
-            args.gamma.unwrap_or(5.0 / 3.0),
-            lattice(ic::Lattice::Square),
-            seed,
-        )?,
-        Problem::Kh => {
-            need_2d("kh")?;
-            cast_2d(ic::kelvin_helmholtz_with::<T>(
-                n,
-                lattice(ic::Lattice::Square),
-                seed,
-            )?)
-        }
-        Problem::Gresho => {
-            need_2d("gresho")?;
-            cast_2d(ic::gresho_with::<T>(
-                n,
-                lattice(ic::Lattice::Hexagonal),
-                seed,
-            )?)
-        }
-        Problem::Noh => ic::noh_with(n, lattice(ic::Lattice::Square), seed)?,
-        Problem::Uniform => ic::uniform(n, 1.0, 1.0, args.jitter, args.seed)?,
+    let options = ProblemOptions {
+        n: args.n,
+        lattice: args.lattice.map(ic::Lattice::from),
+        gamma: args.gamma,
+        energy: args.energy,
+        seed: args.seed,
+        jitter: args.jitter,
+        left: state("left", &args.left, SOD_LEFT)?,
+        right: state("right", &args.right, SOD_RIGHT)?,
     };
+    let s: Setup<T, D> = problem::setup(problem.into(), &options)?;
     let name = format!("{problem:?}").to_lowercase();
     Ok((s, name))
-}
-
-/// A 2D set-up seen as dimension D (only called when D == 2).
-fn cast_2d<T: Real, const D: usize>(s: Setup<T, 2>) -> Setup<T, D> {
-    assert_eq!(D, 2);
-    let any: Box<dyn std::any::Any> = Box::new(s);
-    *any.downcast::<Setup<T, D>>().expect("D == 2")
 }
 
 /// The kernel and hydrodynamics options of a run, for its summary.
@@ -535,11 +492,6 @@ fn parse_max_step_ratio(s: &str) -> Result<MaxStepRatio, String> {
         ));
     }
     Ok(MaxStepRatio(Some(r)))
-}
-
-/// The problems whose time steps span decades: bins by default.
-fn blast(problem: Option<Problem>) -> bool {
-    matches!(problem, Some(Problem::Sedov | Problem::Noh))
 }
 
 /// `--timestep`'s help, with the library's default.
@@ -634,16 +586,19 @@ fn config(args: &RunArgs, dim: usize, gamma: f64) -> Config {
         c.cfl = x;
     }
     c.fixed_dt = args.dt;
-    // Without --timestep: bins for the blasts, whose time steps span
-    // decades (README job, Sedov 128^2: 5.9 s against 7.4 s, 243 against
-    // 1295 full-box updates); elsewhere the library's default, the global
-    // step (bins cost 9-18% more on the uniform box and KH, where every
-    // particle needs about the same step: BENCHMARKS.md).
+    // Without --timestep: the problem's (`Problem::default_timestep`:
+    // bins for the blasts), else the library's global step.
     match args.timestep {
         Some(TimestepName::Global) => c.timestep = TimeStepping::Global,
         Some(TimestepName::Bins) => c.timestep = TimeStepping::Bins,
-        None if blast(args.problem) => c.timestep = TimeStepping::Bins,
-        None => {}
+        None => {
+            if let Some(t) = args
+                .problem
+                .and_then(|p| problem::Problem::from(p).default_timestep())
+            {
+                c.timestep = t;
+            }
+        }
     }
     if let Some(MaxStepRatio(r)) = args.max_step_ratio {
         c.max_step_ratio = r;
