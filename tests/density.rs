@@ -222,6 +222,26 @@ fn linear_field<const D: usize>(n: usize, grad_tol: f64) {
             "{D}D: A on the grid at {x:?} = {v} but exact {exact} (relative error {e:e})"
         );
     }
+    // The same points given one by one: the same sums (the kernel of the
+    // run, here the cubic spline that to_grid uses), to round-off.
+    let points: Vec<[f64; D]> = (0..on_grid.len())
+        .map(|l| {
+            let mut r = l;
+            std::array::from_fn(|k| {
+                let i = r % spec.dims[k];
+                r /= spec.dims[k];
+                spec.centre(k, i)
+            })
+        })
+        .collect();
+    let at = interpolate::at_points(p, &sim.domain, sim.config.kernel, &a, &points).unwrap();
+    for (l, (&g, &v)) in on_grid.iter().zip(&at).enumerate() {
+        assert!(
+            (g - v).abs() <= 1e-12 * g.abs(),
+            "{D}D: at point {:?} at_points gives {v}, to_grid {g}",
+            points[l]
+        );
+    }
     common::figure(
         "density",
         &format!("{D}D linear field on {} grid points", on_grid.len()),
