@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use simd_sph::ic::State;
-use simd_sph_tools::picture::{self, Curve, Panel};
-use simd_sph_tools::snapshot::Snapshot;
+use simd_sph_formats::picture::{self, Curve, Panel};
+use simd_sph_formats::snapshot::Snapshot;
 
 use crate::render::format_value;
 use crate::run::{ExactSpec, RUN_FILE, SOD};

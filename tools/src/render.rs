@@ -32,8 +32,8 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use simd_sph::interpolate::{to_grid, GridSpec};
 use simd_sph::{Domain, Particles, Real};
-use simd_sph_tools::picture;
-use simd_sph_tools::snapshot::{format_f64, Snapshot};
+use simd_sph_formats::picture;
+use simd_sph_formats::snapshot::{format_f64, Snapshot};
 
 use crate::{convert, snapfile};
 

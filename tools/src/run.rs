@@ -13,9 +13,9 @@ use simd_sph::{
     AlphaSource, Config, DensityMethod, Domain, KernelKind, Real, Simulation, TimeStepping,
     ViscosityForm,
 };
-use simd_sph_tools::checkpoint;
-use simd_sph_tools::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine, StepCounts};
-use simd_sph_tools::snapshot::Snapshot;
+use simd_sph_formats::checkpoint;
+use simd_sph_formats::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine, StepCounts};
+use simd_sph_formats::snapshot::Snapshot;
 
 use crate::accuracy::{self, Accuracy};
 use crate::convert;

@@ -1,7 +1,7 @@
 //! Snapshot files on the command line: the formats `run` writes, reading a
 //! snapshot by its extension, and the periodic box a snapshot describes.
 //!
-//! The formats themselves live in the `simd_sph_tools` library; this module
+//! The formats themselves live in the `simd_sph_formats` library; this module
 //! only chooses between them and says clearly when HDF5 was not built in.
 
 use std::path::Path;
@@ -9,9 +9,9 @@ use std::path::Path;
 use anyhow::bail;
 use clap::ValueEnum;
 use simd_sph::{Domain, Real};
-use simd_sph_tools::csv::{self, MetaLine};
-use simd_sph_tools::snapshot::{Snapshot, SWIFT_CUBIC_GAMMA};
-use simd_sph_tools::vtk::{self, VtkEncoding};
+use simd_sph_formats::csv::{self, MetaLine};
+use simd_sph_formats::snapshot::{Snapshot, SWIFT_CUBIC_GAMMA};
+use simd_sph_formats::vtk::{self, VtkEncoding};
 
 /// What to say when an HDF5 file is asked of a build without HDF5.
 pub const NO_HDF5: &str = "this simd-sph was built without HDF5 support: rebuild it with \
@@ -76,7 +76,7 @@ impl SnapFormat {
 
 #[cfg(feature = "hdf5")]
 fn write_hdf5(path: &Path, snap: &Snapshot) -> anyhow::Result<()> {
-    simd_sph_tools::hdf5::write_snapshot(path, snap)?;
+    simd_sph_formats::hdf5::write_snapshot(path, snap)?;
     Ok(())
 }
 
@@ -166,7 +166,7 @@ fn to_support(path: &Path, snap: &mut Snapshot) {
 /// scripts, which write SWIFT's h without a HydroScheme group).
 #[cfg(feature = "hdf5")]
 fn read_hdf5(path: &Path, h: Option<HConv>) -> anyhow::Result<Snapshot> {
-    use simd_sph_tools::hdf5::{self, HConvention};
+    use simd_sph_formats::hdf5::{self, HConvention};
     match hdf5::stated_h_convention(path)? {
         Some(stated) => {
             let file = match stated {
@@ -293,7 +293,7 @@ mod tests {
     mod hdf5 {
         use super::super::*;
         use hdf5_metno as h5;
-        use simd_sph_tools::hdf5::write_snapshot;
+        use simd_sph_formats::hdf5::write_snapshot;
 
         /// SWIFT's makeIC layout: our writer's file without our marker
         /// and without the HydroScheme group; SmoothingLength = `h`.

@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use common::{dir, fails, ok, read, s};
-use simd_sph_tools::csv;
+use simd_sph_formats::csv;
 
 /// Decodes standard base64 (RFC 4648, padded).
 fn base64_decode(text: &str) -> Vec<u8> {
@@ -121,9 +121,9 @@ fn snapshot_formats_read_back() {
 
     #[cfg(feature = "hdf5")]
     {
-        let h = simd_sph_tools::hdf5::read_snapshot(&d.join("final.hdf5")).unwrap();
+        let h = simd_sph_formats::hdf5::read_snapshot(&d.join("final.hdf5")).unwrap();
         assert_eq!(h, snap);
-        let h5 = simd_sph_tools::hdf5::read_snapshot(&d.join("snap_000005.hdf5")).unwrap();
+        let h5 = simd_sph_formats::hdf5::read_snapshot(&d.join("snap_000005.hdf5")).unwrap();
         assert_eq!(h5, mid);
         // The HDF5 snapshot renders and plots like the CSV one.
         let png = d.join("map.png");
@@ -262,7 +262,7 @@ mod hdf5_ic {
             assert!(out.contains(&format!("(box {boxes})")), "{out}");
             assert!(out.contains(&format!("{dim}D")), "{out}");
             assert!(out.contains(&format!("particles          {n}")), "{out}");
-            let fin = simd_sph_tools::hdf5::read_snapshot(&out_dir.join("final.hdf5")).unwrap();
+            let fin = simd_sph_formats::hdf5::read_snapshot(&out_dir.join("final.hdf5")).unwrap();
             assert_eq!((fin.dim, fin.len()), (dim, n));
             assert!(fin.periodic[..dim].iter().all(|&p| p));
             // Our own HDF5 output runs again as initial conditions.

@@ -1572,7 +1572,7 @@ mod tests {
         assert!(matches!(e.kind, Hdf5ErrorKind::Io(_)));
     }
 
-    /// Runs tools/tests/check_hdf5.py (h5py) on files. None (skip) when
+    /// Runs formats/tests/check_hdf5.py (h5py) on files. None (skip) when
     /// python3 or h5py is missing, unless SIMD_SPH_REQUIRE_H5PY=1 (CI).
     fn python_check(files: &[PathBuf]) -> Option<std::process::Output> {
         let required = std::env::var("SIMD_SPH_REQUIRE_H5PY").is_ok_and(|v| v == "1");

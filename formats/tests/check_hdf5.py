@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Check a simd-sph HDF5 snapshot with h5py, independently of the Rust code.
 
-Usage: python3 tools/tests/check_hdf5.py FILE [FILE ...]
+Usage: python3 formats/tests/check_hdf5.py FILE [FILE ...]
 
-Verifies the SWIFT/GADGET layout that tools/src/hdf5.rs promises: groups,
+Verifies the SWIFT/GADGET layout that formats/src/hdf5.rs promises: groups,
 datasets, shapes, dtypes, header and kernel attributes, and the values'
 basic rules. Prints one line per problem and exits 1 if there is any
 (2 if h5py/numpy are missing, 3 on wrong usage), 0 otherwise.

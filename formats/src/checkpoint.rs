@@ -61,7 +61,7 @@ pub struct Build {
     pub fma: bool,
     /// Compiled with the `avx512f` target feature.
     pub avx512f: bool,
-    /// The simd-sph-tools crate version.
+    /// The simd-sph-formats crate version (the command line's too).
     pub version: String,
 }
 

@@ -10,7 +10,7 @@
 //! CI runs a fixed number of cases per property (`CASES` below, chosen so
 //! the whole file takes a few seconds in release mode). For a longer local
 //! search set the environment variable, e.g.
-//! `PROPTEST_CASES=20000 cargo test --release -p simd-sph-tools --test fuzz_readers`.
+//! `PROPTEST_CASES=20000 cargo test --release -p simd-sph-formats --test fuzz_readers`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -19,8 +19,8 @@ use std::time::{Duration, Instant};
 
 use proptest::prelude::*;
 use simd_sph::{Config, Simulation};
-use simd_sph_tools::snapshot::Snapshot;
-use simd_sph_tools::{checkpoint, csv};
+use simd_sph_formats::snapshot::Snapshot;
+use simd_sph_formats::{checkpoint, csv};
 
 /// Cases per property in CI, unless `PROPTEST_CASES` says otherwise.
 const CASES: u32 = 300;
@@ -645,7 +645,7 @@ fn checkpoint_huge_count_is_an_error() {
 #[cfg(feature = "hdf5")]
 mod hdf5_reader {
     use super::*;
-    use simd_sph_tools::hdf5;
+    use simd_sph_formats::hdf5;
 
     fn serial() -> std::sync::MutexGuard<'static, ()> {
         static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -666,7 +666,7 @@ mod hdf5_reader {
         // has) segfaults on some mutated files, inside H5Aiterate2 ->
         // H5O__attr_iterate -> H5A__attr_release_table -> H5O_close ->
         // H5F_decr_nopen_objs, called from hdf5_metno's attr_names_by in
-        // simd_sph_tools::hdf5::read_attr_f64. Found within ~40 cases,
+        // simd_sph_formats::hdf5::read_attr_f64. Found within ~40 cases,
         // e.g. dim 1, n 11, seed 17068528644523916703, muts [Word { at:
         // 15119244808847845835, word: [0, 0, 0, 0, 0, 0, 0, 64] }, Half {
         // at: 16178624112208513038, word: [0, 0, 0, 0, 0, 1, 0, 0] }] (not

@@ -1,4 +1,9 @@
-//! File formats and pictures of the `simd-sph` command line.
+//! File formats and pictures of simd-sph: snapshots (CSV, VTK, HDF5),
+//! checkpoints and PNG pictures.
+//!
+//! A crate of its own so that every front end (the `simd-sph` command
+//! line in tools/, the C ABI, the Python package) reads and writes the
+//! same files with the same code.
 //!
 //! Independent of the library's particle buffers: everything goes through
 //! the plain [`snapshot::Snapshot`], so the formats can be tested and
