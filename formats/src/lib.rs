@@ -7,14 +7,18 @@
 //!
 //! Independent of the library's particle buffers: everything goes through
 //! the plain [`snapshot::Snapshot`], so the formats can be tested and
-//! changed without touching the simulation core.
+//! changed without touching the simulation core; [`convert`] is the one
+//! place that turns particles into snapshots and back.
 
 mod atomic;
 pub mod checkpoint;
+pub mod convert;
 pub mod csv;
 /// Needs the system HDF5 library; see `.ci/install-hdf5.sh`.
 #[cfg(feature = "hdf5")]
 pub mod hdf5;
 pub mod picture;
+pub mod render;
+pub mod snapfile;
 pub mod snapshot;
 pub mod vtk;

@@ -3,12 +3,11 @@
 
 mod accuracy;
 mod bench;
-mod convert;
+mod options;
 mod plot;
 mod reference;
 mod render;
 mod run;
-mod snapfile;
 
 use clap::{Parser, Subcommand};
 

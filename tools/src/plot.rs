@@ -13,11 +13,12 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use simd_sph::ic::State;
 use simd_sph_formats::picture::{self, Curve, Panel};
+use simd_sph_formats::render::format_value;
+use simd_sph_formats::snapfile;
 use simd_sph_formats::snapshot::Snapshot;
 
-use crate::render::format_value;
+use crate::options::{self, HConvArg};
 use crate::run::{ExactSpec, RUN_FILE, SOD};
-use crate::snapfile;
 
 /// The coordinate of a profile.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -53,7 +54,7 @@ pub struct PlotArgs {
     /// marker (simd-sph's `Convention` attribute or `# simd-sph` line,
     /// SWIFT's HydroScheme group) wins.
     #[arg(long, value_enum)]
-    pub h_convention: Option<snapfile::HConv>,
+    pub h_convention: Option<HConvArg>,
     /// Against x or the radius (default: x for the shock tube and 1D
     /// snapshots, r otherwise).
     #[arg(long, value_enum)]
@@ -175,7 +176,7 @@ const CURVE_POINTS: usize = 1500;
 /// `simd-sph plot`.
 pub fn plot(args: &PlotArgs) -> anyhow::Result<()> {
     let path = &args.snapshot;
-    let snap = snapfile::read(path, args.h_convention)?;
+    let snap = snapfile::read(path, args.h_convention.map(Into::into))?;
     let n = snap.len();
     if n == 0 {
         bail!("{}: the snapshot has no particles", path.display());
@@ -194,7 +195,7 @@ pub fn plot(args: &PlotArgs) -> anyhow::Result<()> {
     });
     let dim = snap.dim;
     let axes = match &args.box_edges {
-        Some(b) => snapfile::parse_box(b, dim)?,
+        Some(b) => options::parse_box(b, dim)?,
         None => snapfile::snapshot_box(&snap),
     };
 

@@ -14,14 +14,15 @@ use simd_sph::{
     ViscosityForm,
 };
 use simd_sph_formats::checkpoint;
+use simd_sph_formats::convert;
 use simd_sph_formats::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine, StepCounts};
+use simd_sph_formats::render::{self, MapField};
+use simd_sph_formats::snapfile::{self, SnapFormat};
 use simd_sph_formats::snapshot::Snapshot;
 
 use crate::accuracy::{self, Accuracy};
-use crate::convert;
+use crate::options::{self, HConvArg, MapFieldArg, SnapFormatArg};
 use crate::reference::{self, Reference, Tube};
-use crate::render::{self, MapField};
-use crate::snapfile::{self, SnapFormat};
 
 /// The built-in problems.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -135,7 +136,7 @@ pub struct RunArgs {
     /// marker (simd-sph's `Convention` attribute or `# simd-sph` line,
     /// SWIFT's HydroScheme group) wins.
     #[arg(long, value_enum, requires = "ic")]
-    pub h_convention: Option<snapfile::HConv>,
+    pub h_convention: Option<HConvArg>,
     /// Periodic box for --ic: L (the box [0, L) on every axis) or lo,hi per
     /// axis (x0,x1[,y0,y1[,z0,z1]]). Default: the file's box (HDF5
     /// Header/BoxSize L: [0, L), or [-L/2, L/2) if the particles lie there;
@@ -236,14 +237,14 @@ pub struct RunArgs {
     /// repeat the option or give a list (csv,vtk). The final state is
     /// always final.csv, plus final.<ext> of each format.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "csv")]
-    pub snap_format: Vec<SnapFormat>,
+    pub snap_format: Vec<SnapFormatArg>,
     /// Write a picture DIR/frame_NNNNNN.png every K steps, from step 0
     /// (0: none). 3D runs show the slice through the box centre.
     #[arg(long, default_value_t = 0)]
     pub render_every: u64,
     /// The field of the frames: rho, u, p, v (speed).
-    #[arg(long, value_enum, default_value_t = MapField::Rho)]
-    pub field: MapField,
+    #[arg(long, value_enum, default_value_t = MapFieldArg::Rho)]
+    pub field: MapFieldArg,
     /// Frames on a log10 colour scale.
     #[arg(long)]
     pub log: bool,
@@ -284,12 +285,12 @@ impl RunArgs {
 /// Reads the initial conditions, then dispatches on precision and
 /// dimension (by default the file's).
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
-    for f in &args.snap_format {
-        f.check_available()?;
+    for &f in &args.snap_format {
+        SnapFormat::from(f).check_available()?;
     }
     let ic = match &args.ic {
         Some(path) => Some(
-            snapfile::read(path, args.h_convention)
+            snapfile::read(path, args.h_convention.map(Into::into))
                 .with_context(|| format!("reading initial conditions {}", path.display()))?,
         ),
         None => None,
@@ -360,7 +361,7 @@ fn ic_domain<T: Real, const D: usize>(
     snap: &Snapshot,
 ) -> anyhow::Result<Domain<T, D>> {
     let axes = match &args.box_edges {
-        Some(b) => snapfile::parse_box(b, D)?,
+        Some(b) => options::parse_box(b, D)?,
         None => {
             let mut axes = [None; 3];
             for (k, axis) in axes.iter_mut().enumerate().take(D) {
@@ -767,7 +768,7 @@ fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> a
         checkpoint_every: args.checkpoint_every,
         formats: dedup(&args.snap_format),
         render_every: args.render_every,
-        field: args.field,
+        field: args.field.into(),
         log: args.log,
         quiet: args.quiet,
         out: args.out.clone(),
@@ -791,9 +792,9 @@ fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> a
 }
 
 /// The formats in their first order, each once.
-fn dedup(formats: &[SnapFormat]) -> Vec<SnapFormat> {
+fn dedup(formats: &[SnapFormatArg]) -> Vec<SnapFormat> {
     let mut out = Vec::new();
-    for &f in formats {
+    for f in formats.iter().map(|&f| SnapFormat::from(f)) {
         if !out.contains(&f) {
             out.push(f);
         }

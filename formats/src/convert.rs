@@ -1,7 +1,8 @@
-//! Between the library's particle buffers and the tools' plain [`Snapshot`].
+//! Between the library's particle buffers and the formats' plain
+//! [`Snapshot`]: what a run writes, and the particles a snapshot starts.
 
+use crate::snapshot::Snapshot;
 use simd_sph::{Domain, Particles, Real};
-use simd_sph_formats::snapshot::Snapshot;
 
 /// The particles `range` of a run as a snapshot (all fields, f64).
 pub fn to_snapshot_range<T: Real, const D: usize>(

@@ -1,17 +1,18 @@
-//! Snapshot files on the command line: the formats `run` writes, reading a
-//! snapshot by its extension, and the periodic box a snapshot describes.
+//! Snapshot files by name: the formats `run` writes, reading a snapshot by
+//! its extension, and the periodic box a snapshot describes.
 //!
-//! The formats themselves live in the `simd_sph_formats` library; this module
-//! only chooses between them and says clearly when HDF5 was not built in.
+//! The formats themselves are the modules [`crate::csv`], [`crate::vtk`]
+//! and `crate::hdf5`; this module only chooses between them and says
+//! clearly when HDF5 was not built in. No clap here: the command line
+//! mirrors [`SnapFormat`] and [`HConv`] as its option values.
 
 use std::path::Path;
 
+use crate::csv::{self, MetaLine};
+use crate::snapshot::{Snapshot, SWIFT_CUBIC_GAMMA};
+use crate::vtk::{self, VtkEncoding};
 use anyhow::bail;
-use clap::ValueEnum;
 use simd_sph::{Domain, Real};
-use simd_sph_formats::csv::{self, MetaLine};
-use simd_sph_formats::snapshot::{Snapshot, SWIFT_CUBIC_GAMMA};
-use simd_sph_formats::vtk::{self, VtkEncoding};
 
 /// What to say when an HDF5 file is asked of a build without HDF5.
 pub const NO_HDF5: &str = "this simd-sph was built without HDF5 support: rebuild it with \
@@ -19,7 +20,7 @@ pub const NO_HDF5: &str = "this simd-sph was built without HDF5 support: rebuild
 system libhdf5, see .ci/install-hdf5.sh)";
 
 /// A snapshot format `run` can write.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SnapFormat {
     /// Plain CSV with a `# simd-sph` comment line (time, gamma, box).
     Csv,
@@ -76,7 +77,7 @@ impl SnapFormat {
 
 #[cfg(feature = "hdf5")]
 fn write_hdf5(path: &Path, snap: &Snapshot) -> anyhow::Result<()> {
-    simd_sph_formats::hdf5::write_snapshot(path, snap)?;
+    crate::hdf5::write_snapshot(path, snap)?;
     Ok(())
 }
 
@@ -95,13 +96,23 @@ pub fn is_hdf5(path: &Path) -> bool {
 }
 
 /// What a file's smoothing length means (`--h-convention`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum HConv {
     /// SWIFT's h: support radius = kernel_gamma h (cubic spline: 1.732051,
     /// 1.778002, 1.825742 in 1D, 2D, 3D).
     Swift,
     /// The kernel support radius (simd-sph, GADGET).
     Support,
+}
+
+impl HConv {
+    /// The name used on the command line (`--h-convention`).
+    pub fn name(self) -> &'static str {
+        match self {
+            HConv::Swift => "swift",
+            HConv::Support => "support",
+        }
+    }
 }
 
 /// Reads a snapshot: HDF5 by extension (`.hdf5`, `.h5`, `.hdf`), CSV
@@ -142,9 +153,7 @@ fn warn_ignored(path: &Path, h: Option<HConv>, file: HConv, marker: &str) {
                 HConv::Swift => "SWIFT's h",
                 HConv::Support => "the support radius",
             },
-            h.to_possible_value()
-                .expect("no skipped variants")
-                .get_name()
+            h.name()
         );
     }
 }
@@ -166,7 +175,7 @@ fn to_support(path: &Path, snap: &mut Snapshot) {
 /// scripts, which write SWIFT's h without a HydroScheme group).
 #[cfg(feature = "hdf5")]
 fn read_hdf5(path: &Path, h: Option<HConv>) -> anyhow::Result<Snapshot> {
-    use simd_sph_formats::hdf5::{self, HConvention};
+    use crate::hdf5::{self, HConvention};
     match hdf5::stated_h_convention(path)? {
         Some(stated) => {
             let file = match stated {
@@ -220,28 +229,6 @@ pub fn snapshot_box(snap: &Snapshot) -> [Option<(f64, f64)>; 3] {
     out
 }
 
-/// `--box`: L (the box [0, L) on every axis) or lo,hi per axis
-/// (x0,x1[,y0,y1[,z0,z1]]).
-pub fn parse_box(b: &[f64], dim: usize) -> anyhow::Result<[Option<(f64, f64)>; 3]> {
-    let mut out = [None; 3];
-    if b.len() == 1 {
-        for axis in out.iter_mut().take(dim) {
-            *axis = Some((0.0, b[0]));
-        }
-    } else if b.len() == 2 * dim {
-        for (k, axis) in out.iter_mut().enumerate().take(dim) {
-            *axis = Some((b[2 * k], b[2 * k + 1]));
-        }
-    } else {
-        bail!(
-            "--box takes L or {} numbers lo,hi per axis, got {} numbers",
-            2 * dim,
-            b.len()
-        )
-    }
-    Ok(out)
-}
-
 /// A library domain from per-axis boxes (None: open axis).
 pub fn domain<T: Real, const D: usize>(
     axes: &[Option<(f64, f64)>; 3],
@@ -292,8 +279,8 @@ mod tests {
     #[cfg(feature = "hdf5")]
     mod hdf5 {
         use super::super::*;
+        use crate::hdf5::write_snapshot;
         use hdf5_metno as h5;
-        use simd_sph_formats::hdf5::write_snapshot;
 
         /// SWIFT's makeIC layout: our writer's file without our marker
         /// and without the HydroScheme group; SmoothingLength = `h`.
