@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs what the `hdf5` feature of simd-sph-tools needs on a fresh
+# Installs what the `hdf5` feature of simd-sph-formats (and of
+# simd-sph-tools, which forwards it) needs on a fresh
 # Debian machine: the system HDF5 library that hdf5-metno links (found
 # through pkg-config), and h5py + numpy for formats/tests/check_hdf5.py.
 # Idempotent: skips what is already there. Run as root or with sudo.
