@@ -229,3 +229,28 @@ fn checkpoints_continue_bitwise() {
     assert_eq!(e.kind, ErrorKind::Io);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn snapshots_are_written_in_every_format_this_build_has() {
+    let dir = std::env::temp_dir().join(format!("simd-sph-embed-snap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut sim = Sim::problem("sedov", 2, Precision::F32, &[("n", "16")]).unwrap();
+    sim.step().unwrap();
+    let csv = dir.join("s.csv");
+    sim.write_snapshot(&csv, "").unwrap();
+    let back = simd_sph_formats::csv::read_snapshot(&csv).unwrap();
+    assert_eq!(back.len(), sim.len());
+    assert_eq!(back.time, sim.time());
+    // By id, the snapshot holds the caller's particles.
+    let rho = sim.field("rho").unwrap();
+    for (i, &id) in back.id.iter().enumerate() {
+        let r = back.rho.as_ref().unwrap()[i];
+        assert!((r - rho[id as usize]).abs() <= 1e-6 * r, "particle {id}");
+    }
+    sim.write_snapshot(&dir.join("s.vtu"), "").unwrap();
+    let e = sim.write_snapshot(&dir.join("s.txt"), "").unwrap_err();
+    assert_eq!(e.kind, ErrorKind::Argument);
+    let hdf5 = sim.write_snapshot(&dir.join("s.hdf5"), "hdf5");
+    assert_eq!(hdf5.is_ok(), cfg!(feature = "hdf5"), "{hdf5:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
