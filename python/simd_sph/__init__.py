@@ -36,11 +36,13 @@ import numpy as np
 from . import _native
 from ._native import Error
 
-__all__ = ["Error", "Simulation", "problems", "FIELDS", "WRITABLE_FIELDS"]
+__all__ = ["Error", "Simulation", "problems", "FIELDS", "VECTOR_FIELDS", "WRITABLE_FIELDS"]
 __version__ = _native.__version__
 
 #: Every field :class:`Simulation` can read, as named by the library.
 FIELDS: Tuple[str, ...] = tuple(_native.Sim.field_names())
+#: The fields with one value per axis, (N, dim) also in 1D; the others are (N,).
+VECTOR_FIELDS: Tuple[str, ...] = ("pos", "vel", "acc", "ext_acc")
 #: The fields that can be written between steps.
 WRITABLE_FIELDS: Tuple[str, ...] = ("pos", "vel", "mass", "u", "h", "ext_acc")
 
@@ -136,7 +138,7 @@ def _box(box: Any, dim: int) -> Tuple[Optional[list], Optional[list]]:
 
 def _field(name: str, doc: str, writable: bool = False) -> property:
     def get(self: "Simulation") -> np.ndarray:
-        return self._sim.read(name)
+        return self.read_field(name)
 
     if not writable:
         return property(get, doc=doc)
@@ -320,15 +322,21 @@ class Simulation:
 
     def read_field(self, name: str) -> np.ndarray:
         """A field by the library's name (see ``FIELDS``) as a new float64
-        array in the caller's order: shape (N,) or (N, dim)."""
-        return self._sim.read(name)
+        array in the caller's order: shape (N, dim) for the vector fields
+        (``VECTOR_FIELDS``, also in 1D), else (N,)."""
+        flat = self._sim.read(name)
+        width = self._sim.field_width(name)
+        if width > 1 or name in VECTOR_FIELDS:
+            return flat.reshape(len(self), width)
+        return flat
 
     def write_field(self, name: str, value: Any) -> None:
         """Writes a whole field (``WRITABLE_FIELDS``) between steps; value of
         shape (N,) or (N, dim) as the field reads. Takes effect from the next
         step; ``ext_acc`` stays until written again."""
         n = len(self)
-        if self._sim.field_width(name) == 1:
+        width = self._sim.field_width(name)
+        if width == 1 and name not in VECTOR_FIELDS:
             data = _scalars(name, value, n)
         else:
             data = _vectors(name, value, n, self.dim)

@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard};
 
-use numpy::{IxDyn, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -253,14 +253,12 @@ impl Sim {
             .map_err(|e| to_py(py, e))
     }
 
-    /// A field in the caller's order: a new float64 array of shape (n,) for
-    /// width 1, else (n, width), filled by the facade in place.
-    fn read<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    /// A field in the caller's order as a new flat float64 array of
+    /// n*width values (row-major), filled by the facade in place.
+    fn read<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let sim = self.get();
         let width = sim.field_width(name).map_err(|e| to_py(py, e))?;
-        let n = sim.len();
-        let dims: Vec<usize> = if width == 1 { vec![n] } else { vec![n, width] };
-        let array = PyArrayDyn::<f64>::zeros(py, IxDyn(&dims), false);
+        let array = PyArray1::<f64>::zeros(py, sim.len() * width, false);
         {
             let mut out = array.readwrite();
             let out = out
