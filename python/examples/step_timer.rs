@@ -12,7 +12,9 @@ use simd_sph_embed::{Precision, Sim};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 6 {
-        return Err("usage: step_timer PROBLEM N DIM PRECISION WARMUP STEPS [name=value ...]".into());
+        return Err(
+            "usage: step_timer PROBLEM N DIM PRECISION WARMUP STEPS [name=value ...]".into(),
+        );
     }
     let dim: usize = args[2].parse()?;
     let precision: Precision = args[3].parse()?;

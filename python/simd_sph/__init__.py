@@ -277,6 +277,11 @@ class Simulation:
                     f"{ext!r}; pass format='csv', 'vtk' or 'hdf5'"
                 )
             format = _SNAPSHOT_FORMATS[ext]
+        if not hasattr(self._sim, "write_snapshot"):
+            raise _argument_error(
+                "write_snapshot: this build of simd_sph has no snapshot writer "
+                "(simd-sph-embed has no Sim::write_snapshot yet)"
+            )
         self._sim.write_snapshot(path, format)
 
     # -- stepping ---------------------------------------------------------

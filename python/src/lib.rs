@@ -7,7 +7,6 @@
 //! physics, the options and the particle order are the facade's.
 
 use std::path::PathBuf;
-use std::sync::{Mutex, MutexGuard};
 
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::create_exception;
@@ -69,31 +68,18 @@ fn slice<'a>(name: &str, array: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [
         .map_err(|_| argument(format!("{name} must be a contiguous float64 array")))
 }
 
-/// One simulation of the facade. The facade's `Sim` is `Send`; the mutex
-/// makes the class `Sync` as PyO3 requires, and stepping goes through
-/// `&mut self` (`Mutex::get_mut`, no locking), so a step runs with the GIL
-/// released and another thread touching the same object meanwhile gets
-/// PyO3's "already borrowed" error instead of a data race.
+/// One simulation of the facade (`Send` and `Sync`). Stepping takes
+/// `&mut self` and runs with the GIL released: another thread touching the
+/// same object meanwhile gets PyO3's "already borrowed" error, never a data
+/// race.
 #[pyclass(module = "simd_sph._native", name = "Sim")]
 struct Sim {
-    inner: Mutex<Facade>,
+    inner: Facade,
 }
 
 impl Sim {
-    fn new(sim: Facade) -> Self {
-        Sim {
-            inner: Mutex::new(sim),
-        }
-    }
-
-    fn get(&self) -> MutexGuard<'_, Facade> {
-        // Poisoning needs a panic while the lock is held; the facade catches
-        // its panics, so a poisoned lock still holds a usable state.
-        self.inner.lock().unwrap_or_else(|p| p.into_inner())
-    }
-
-    fn get_mut(&mut self) -> &mut Facade {
-        self.inner.get_mut().unwrap_or_else(|p| p.into_inner())
+    fn new(inner: Facade) -> Self {
+        Sim { inner }
     }
 }
 
@@ -171,30 +157,22 @@ impl Sim {
             .map_err(|e| to_py(py, e))
     }
 
-    fn save_checkpoint(&mut self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        let sim = self.get_mut();
+    fn save_checkpoint(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let sim = &self.inner;
         py.detach(|| sim.save_checkpoint(&path))
             .map_err(|e| to_py(py, e))
     }
 
-    fn write_snapshot(&mut self, py: Python<'_>, path: PathBuf, format: &str) -> PyResult<()> {
-        let sim = self.get_mut();
-        py.detach(|| sim.write_snapshot(&path, format))
-            .map_err(|e| to_py(py, e))
-    }
-
     fn problem_end_time(&self) -> Option<f64> {
-        self.get().problem_end_time()
+        self.inner.problem_end_time()
     }
 
     fn set_option(&mut self, py: Python<'_>, name: &str, value: &str) -> PyResult<()> {
-        self.get_mut()
-            .set_option(name, value)
-            .map_err(|e| to_py(py, e))
+        self.inner.set_option(name, value).map_err(|e| to_py(py, e))
     }
 
     fn option(&self, py: Python<'_>, name: &str) -> PyResult<String> {
-        self.get().option(name).map_err(|e| to_py(py, e))
+        self.inner.option(name).map_err(|e| to_py(py, e))
     }
 
     #[staticmethod]
@@ -208,55 +186,54 @@ impl Sim {
     }
 
     fn field_width(&self, py: Python<'_>, name: &str) -> PyResult<usize> {
-        self.get().field_width(name).map_err(|e| to_py(py, e))
+        self.inner.field_width(name).map_err(|e| to_py(py, e))
     }
 
     #[getter]
     fn dim(&self) -> usize {
-        self.get().dim()
+        self.inner.dim()
     }
 
     #[getter]
     fn precision(&self) -> String {
-        self.get().precision().to_string()
+        self.inner.precision().to_string()
     }
 
     fn __len__(&self) -> usize {
-        self.get().len()
+        self.inner.len()
     }
 
     #[getter]
     fn time(&self) -> f64 {
-        self.get().time()
+        self.inner.time()
     }
 
     #[getter]
     fn steps(&self) -> u64 {
-        self.get().steps()
+        self.inner.steps()
     }
 
     #[getter]
     fn updates(&self) -> u64 {
-        self.get().updates()
+        self.inner.updates()
     }
 
     /// One step (with time bins: one sub-step), the GIL released.
     fn step(&mut self, py: Python<'_>) -> PyResult<()> {
-        let sim = self.get_mut();
+        let sim = &mut self.inner;
         py.detach(|| sim.step()).map_err(|e| to_py(py, e))
     }
 
     /// Steps to `t_end`, every particle synchronised there; the GIL released.
     fn run_until(&mut self, py: Python<'_>, t_end: f64) -> PyResult<()> {
-        let sim = self.get_mut();
-        py.detach(|| sim.run_until(t_end))
-            .map_err(|e| to_py(py, e))
+        let sim = &mut self.inner;
+        py.detach(|| sim.run_until(t_end)).map_err(|e| to_py(py, e))
     }
 
     /// A field in the caller's order as a new flat float64 array of
     /// n*width values (row-major), filled by the facade in place.
     fn read<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let sim = self.get();
+        let sim = &self.inner;
         let width = sim.field_width(name).map_err(|e| to_py(py, e))?;
         let array = PyArray1::<f64>::zeros(py, sim.len() * width, false);
         {
@@ -270,17 +247,20 @@ impl Sim {
     }
 
     /// Writes a field from flat row-major float64 data (n*width values).
-    fn write(&mut self, py: Python<'_>, name: &str, data: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+    fn write(
+        &mut self,
+        py: Python<'_>,
+        name: &str,
+        data: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<()> {
         let data = slice(name, &data)?;
-        self.get_mut()
-            .write_field(name, data)
-            .map_err(|e| to_py(py, e))
+        self.inner.write_field(name, data).map_err(|e| to_py(py, e))
     }
 
     /// The facade's diagnostics as a dict.
     fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let (d, dim) = {
-            let sim = self.get();
+            let sim = &self.inner;
             (sim.diagnostics(), sim.dim())
         };
         let dict = PyDict::new(py);
@@ -306,7 +286,7 @@ impl Sim {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let points = slice("points", &points)?;
         let values = self
-            .get()
+            .inner
             .interpolate(field, points)
             .map_err(|e| to_py(py, e))?;
         Ok(PyArray1::from_vec(py, values))
