@@ -34,9 +34,10 @@ fi
 
 rm -rf "$VENV"
 python3 -m venv "$VENV"
+VENV="$(cd "$VENV" && pwd)"  # absolute: the build hooks run in python/
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
 "$VENV/bin/python" -m pip install --quiet "maturin>=1.5,<2" numpy pytest
-# The venv's maturin builds it (no isolated build env to download anew).
-# (maturin's PEP 517 hooks run the `maturin` program: the venv's bin on PATH.)
+# The venv's maturin builds it (no isolated build env to download anew);
+# maturin's PEP 517 hooks run the `maturin` program, so its bin goes on PATH.
 PATH="$VENV/bin:$PATH" "$VENV/bin/python" -m pip install --quiet --no-build-isolation ./python
 "$VENV/bin/python" -c "import simd_sph, numpy; print('simd_sph', simd_sph.__version__, 'numpy', numpy.__version__)"
