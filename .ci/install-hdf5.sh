@@ -5,15 +5,8 @@
 # Idempotent: skips what is already there. Run as root or with sudo.
 set -euo pipefail
 
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then
-  SUDO="sudo"
-fi
-
-apt_install() {
-  $SUDO apt-get update
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y --no-install-recommends "$@"
-}
+# shellcheck source=.ci/apt.sh
+source "$(dirname "$0")/apt.sh"
 
 if ! pkg-config --exists hdf5 2>/dev/null; then
   apt_install libhdf5-dev pkg-config

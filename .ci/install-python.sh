@@ -11,15 +11,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV="${SIMD_SPH_VENV:-target/ci-venv}"
 
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then
-  SUDO="sudo"
-fi
-
-apt_install() {
-  $SUDO apt-get update
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y --no-install-recommends "$@"
-}
+# shellcheck source=.ci/apt.sh
+source .ci/apt.sh
 
 if ! command -v python3 >/dev/null 2>&1; then
   apt_install python3 python3-venv python3-pip python3-dev

@@ -149,6 +149,11 @@ def _field(name: str, doc: str, writable: bool = False) -> property:
     return property(get, put, doc=doc)
 
 
+def _state(name: str, doc: str) -> property:
+    """A read-only property passed through from the native simulation."""
+    return property(lambda self: getattr(self._sim, name), doc=doc)
+
+
 class Simulation:
     """An SPH simulation of the library, in 1, 2 or 3 dimensions, in f32 or f64.
 
@@ -369,30 +374,11 @@ class Simulation:
 
     # -- state ------------------------------------------------------------
 
-    @property
-    def dim(self) -> int:
-        """The dimension, 1, 2 or 3."""
-        return self._sim.dim
-
-    @property
-    def precision(self) -> str:
-        """The arithmetic, "f32" or "f64"."""
-        return self._sim.precision
-
-    @property
-    def time(self) -> float:
-        """The simulated time."""
-        return self._sim.time
-
-    @property
-    def steps(self) -> int:
-        """Steps (with time bins: sub-steps) taken so far."""
-        return self._sim.steps
-
-    @property
-    def updates(self) -> int:
-        """Particle updates so far (steps times active particles)."""
-        return self._sim.updates
+    dim = _state("dim", "The dimension, 1, 2 or 3.")
+    precision = _state("precision", 'The arithmetic, "f32" or "f64".')
+    time = _state("time", "The simulated time.")
+    steps = _state("steps", "Steps (with time bins: sub-steps) taken so far.")
+    updates = _state("updates", "Particle updates so far (steps times active particles).")
 
     @property
     def end_time(self) -> Optional[float]:
