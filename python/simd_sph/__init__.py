@@ -180,7 +180,7 @@ class Simulation:
     **config
         The library's options, named as on the command line with
         underscores for hyphens: ``gamma``, ``alpha``, ``neighbours``,
-        ``cfl``, ``threads``, ``timestep`` ("global" or "bins"),
+        ``beta``, ``cfl``, ``threads``, ``timestep`` ("global" or "bins"),
         ``max_step_ratio`` (a number or None for off), ``eos`` ("ideal" or
         "isothermal:C"), ``kernel`` ("cubic", "wendland-c2",
         "wendland-c4"), ``scheme`` ("recommended" or "seed"), ``viscosity``
