@@ -57,9 +57,8 @@ fn argument(message: String) -> PyErr {
     })
 }
 
-fn precision(text: &str) -> PyResult<Precision> {
-    text.parse::<Precision>()
-        .map_err(|_| argument(format!("precision must be 'f32' or 'f64', not {text:?}")))
+fn precision(py: Python<'_>, text: &str) -> PyResult<Precision> {
+    text.parse::<Precision>().map_err(|e| to_py(py, e))
 }
 
 fn slice<'a>(name: &str, array: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
@@ -112,7 +111,7 @@ impl Sim {
         hi: Option<Vec<f64>>,
         options: Vec<(String, String)>,
     ) -> PyResult<Self> {
-        let precision = self::precision(precision)?;
+        let precision = self::precision(py, precision)?;
         let arrays = Arrays {
             pos: slice("pos", &pos)?,
             vel: slice("vel", &vel)?,
@@ -142,7 +141,7 @@ impl Sim {
         precision: &str,
         options: Vec<(String, String)>,
     ) -> PyResult<Self> {
-        let precision = self::precision(precision)?;
+        let precision = self::precision(py, precision)?;
         let options = self::options(&options);
         py.detach(|| Facade::problem(name, dim, precision, &options))
             .map(Sim::new)
