@@ -44,6 +44,26 @@ fn to_py(py: Python<'_>, e: simd_sph_embed::Error) -> PyErr {
     err
 }
 
+/// Runs a facade call, turning a panic (a bug in the library) into an
+/// error of kind internal, as the C ABI does, rather than PyO3's
+/// `PanicException` (a `BaseException` that `except Exception` misses).
+/// After one, the simulation's state is not to be trusted.
+fn guarded<T>(call: impl FnOnce() -> simd_sph_embed::Result<T>) -> simd_sph_embed::Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(call)).unwrap_or_else(|payload| {
+        let what = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        Err(simd_sph_embed::Error {
+            kind: ErrorKind::Internal,
+            message: format!(
+                "internal error (a bug in simd-sph; the simulation may be broken): {what}"
+            ),
+        })
+    })
+}
+
 /// A plain argument error raised by the binding itself.
 fn argument(message: String) -> PyErr {
     Python::attach(|py| {
@@ -126,9 +146,11 @@ impl Sim {
         };
         // The GIL stays held: the slices borrow numpy memory that another
         // Python thread could write to meanwhile. The facade copies them.
-        Facade::from_arrays(dim, precision, &arrays, &boundary, &self::options(&options))
-            .map(Sim::new)
-            .map_err(|e| to_py(py, e))
+        guarded(|| {
+            Facade::from_arrays(dim, precision, &arrays, &boundary, &self::options(&options))
+        })
+        .map(Sim::new)
+        .map_err(|e| to_py(py, e))
     }
 
     /// Sim.problem(name, dim, precision, options): a named problem of
@@ -143,7 +165,7 @@ impl Sim {
     ) -> PyResult<Self> {
         let precision = self::precision(py, precision)?;
         let options = self::options(&options);
-        py.detach(|| Facade::problem(name, dim, precision, &options))
+        py.detach(|| guarded(|| Facade::problem(name, dim, precision, &options)))
             .map(Sim::new)
             .map_err(|e| to_py(py, e))
     }
@@ -151,14 +173,14 @@ impl Sim {
     /// Sim.load_checkpoint(path): dimension and precision from the file.
     #[staticmethod]
     fn load_checkpoint(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        py.detach(|| Facade::load_checkpoint(&path))
+        py.detach(|| guarded(|| Facade::load_checkpoint(&path)))
             .map(Sim::new)
             .map_err(|e| to_py(py, e))
     }
 
     fn save_checkpoint(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let sim = &self.inner;
-        py.detach(|| sim.save_checkpoint(&path))
+        py.detach(|| guarded(|| sim.save_checkpoint(&path)))
             .map_err(|e| to_py(py, e))
     }
 
@@ -167,7 +189,7 @@ impl Sim {
     }
 
     fn set_option(&mut self, py: Python<'_>, name: &str, value: &str) -> PyResult<()> {
-        self.inner.set_option(name, value).map_err(|e| to_py(py, e))
+        guarded(|| self.inner.set_option(name, value)).map_err(|e| to_py(py, e))
     }
 
     fn option(&self, py: Python<'_>, name: &str) -> PyResult<String> {
@@ -220,13 +242,15 @@ impl Sim {
     /// One step (with time bins: one sub-step), the GIL released.
     fn step(&mut self, py: Python<'_>) -> PyResult<()> {
         let sim = &mut self.inner;
-        py.detach(|| sim.step()).map_err(|e| to_py(py, e))
+        py.detach(|| guarded(|| sim.step()))
+            .map_err(|e| to_py(py, e))
     }
 
     /// Steps to `t_end`, every particle synchronised there; the GIL released.
     fn run_until(&mut self, py: Python<'_>, t_end: f64) -> PyResult<()> {
         let sim = &mut self.inner;
-        py.detach(|| sim.run_until(t_end)).map_err(|e| to_py(py, e))
+        py.detach(|| guarded(|| sim.run_until(t_end)))
+            .map_err(|e| to_py(py, e))
     }
 
     /// A field in the caller's order as a new flat float64 array of
@@ -240,7 +264,7 @@ impl Sim {
             let out = out
                 .as_slice_mut()
                 .map_err(|_| argument("a fresh array is contiguous".into()))?;
-            sim.read_field(name, out).map_err(|e| to_py(py, e))?;
+            guarded(|| sim.read_field(name, out)).map_err(|e| to_py(py, e))?;
         }
         Ok(array)
     }
@@ -253,7 +277,7 @@ impl Sim {
         data: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<()> {
         let data = slice(name, &data)?;
-        self.inner.write_field(name, data).map_err(|e| to_py(py, e))
+        guarded(|| self.inner.write_field(name, data)).map_err(|e| to_py(py, e))
     }
 
     /// The facade's diagnostics as a dict.
@@ -284,10 +308,7 @@ impl Sim {
         points: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let points = slice("points", &points)?;
-        let values = self
-            .inner
-            .interpolate(field, points)
-            .map_err(|e| to_py(py, e))?;
+        let values = guarded(|| self.inner.interpolate(field, points)).map_err(|e| to_py(py, e))?;
         Ok(PyArray1::from_vec(py, values))
     }
 }
