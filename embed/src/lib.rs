@@ -233,6 +233,8 @@ macro_rules! typed {
 pub struct Sim {
     any: Any,
     end_time: Option<f64>,
+    /// The last step's length (0 before the first).
+    last_dt: f64,
 }
 
 impl Sim {
@@ -250,6 +252,7 @@ impl Sim {
         Ok(Sim {
             any,
             end_time: None,
+            last_dt: 0.0,
         })
     }
 
@@ -267,7 +270,11 @@ impl Sim {
             dim,
             from_problem(problem, &shape, &scheme, &mut end_time)
         )?;
-        Ok(Sim { any, end_time })
+        Ok(Sim {
+            any,
+            end_time,
+            last_dt: 0.0,
+        })
     }
 
     /// The problem's customary end time (None for the caller's arrays).
@@ -322,7 +329,9 @@ impl Sim {
     /// One step (a sub-step with time bins). On failure the simulation
     /// keeps its state before the step.
     pub fn step(&mut self) -> Result<()> {
-        each!(&mut self.any, s => s.step().map(drop).map_err(Error::failed))
+        let dt = each!(&mut self.any, s => s.step().map(|d| d.dt).map_err(Error::failed))?;
+        self.last_dt = dt;
+        Ok(())
     }
 
     /// Steps until `t_end`; every particle is synchronised at t_end after.
@@ -330,12 +339,20 @@ impl Sim {
         if !t_end.is_finite() {
             return Err(Error::argument(format!("t_end = {t_end}: must be finite")));
         }
-        each!(&mut self.any, s => s.run_until(t_end, |_, _| true).map_err(Error::failed))
+        let mut dt = self.last_dt;
+        let result = each!(&mut self.any, s => s.run_until(t_end, |_, d| {
+            dt = d.dt;
+            true
+        }));
+        self.last_dt = dt;
+        result.map_err(Error::failed)
     }
 
     /// Conserved quantities now.
     pub fn diagnostics(&self) -> Diagnostics {
-        each!(&self.any, s => diagnostics_of(s))
+        let mut d = each!(&self.any, s => diagnostics_of(s));
+        d.dt = self.last_dt;
+        d
     }
 
     /// Every option name ([`simd_sph::options::NAMES`]).
@@ -458,6 +475,7 @@ impl Sim {
         let sim = Sim {
             any,
             end_time: None,
+            last_dt: 0.0,
         };
         each!(&sim.any, s => check_ids(&s.particles).map_err(Error::input))?;
         Ok(sim)

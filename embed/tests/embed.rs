@@ -71,6 +71,7 @@ fn momentum_is_conserved_to_round_off_in_f64() {
     sim.run_until(0.05).unwrap();
     let d = sim.diagnostics();
     assert!(d.steps > 5);
+    assert!(d.dt > 0.0 && d.dt < 0.05 / 5.0, "the last step {}", d.dt);
     let p = (d.momentum[0].powi(2) + d.momentum[1].powi(2)).sqrt();
     assert!(
         p < 1e-13 * d.momentum_scale,

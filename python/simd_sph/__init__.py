@@ -47,7 +47,7 @@ VECTOR_FIELDS: Tuple[str, ...] = ("pos", "vel", "acc", "ext_acc")
 WRITABLE_FIELDS: Tuple[str, ...] = ("pos", "vel", "mass", "u", "h", "ext_acc")
 
 # Snapshot formats by file extension, for write_snapshot(path) without format.
-_SNAPSHOT_FORMATS = {".csv": "csv", ".vtk": "vtk", ".h5": "hdf5", ".hdf5": "hdf5"}
+_SNAPSHOT_FORMATS = {".csv": "csv", ".vtu": "vtk", ".vtk": "vtk", ".h5": "hdf5", ".hdf5": "hdf5"}
 
 
 def _argument_error(message: str) -> Error:
@@ -282,11 +282,6 @@ class Simulation:
                     f"{ext!r}; pass format='csv', 'vtk' or 'hdf5'"
                 )
             format = _SNAPSHOT_FORMATS[ext]
-        if not hasattr(self._sim, "write_snapshot"):
-            raise _argument_error(
-                "write_snapshot: this build of simd_sph has no snapshot writer "
-                "(simd-sph-embed has no Sim::write_snapshot yet)"
-            )
         self._sim.write_snapshot(path, format)
 
     # -- stepping ---------------------------------------------------------

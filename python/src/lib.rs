@@ -184,6 +184,12 @@ impl Sim {
             .map_err(|e| to_py(py, e))
     }
 
+    fn write_snapshot(&self, py: Python<'_>, path: PathBuf, format: &str) -> PyResult<()> {
+        let sim = &self.inner;
+        py.detach(|| guarded(|| sim.write_snapshot(&path, format)))
+            .map_err(|e| to_py(py, e))
+    }
+
     fn problem_end_time(&self) -> Option<f64> {
         self.inner.problem_end_time()
     }

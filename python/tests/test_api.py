@@ -212,10 +212,6 @@ def test_missing_checkpoint_is_an_io_error(tmp_path):
     assert info.value.kind == "io"
 
 
-@pytest.mark.skipif(
-    not hasattr(simd_sph._native.Sim, "write_snapshot"),
-    reason="the facade (simd-sph-embed) has no Sim::write_snapshot yet",
-)
 def test_write_snapshot_csv(tmp_path):
     sim = problems.sod(n=100)
     sim.step()
