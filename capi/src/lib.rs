@@ -834,3 +834,45 @@ pub unsafe extern "C" fn simd_sph_steps(
     // SAFETY: NULL (checked) or live / writable (the contract).
     entry(|| unsafe { put(steps, sim_ref(sim)?.steps(), "steps") })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn message() -> String {
+        // SAFETY: never NULL, valid until this thread's next call.
+        unsafe { CStr::from_ptr(simd_sph_last_error()) }
+            .to_string_lossy()
+            .into_owned()
+    }
+
+    #[test]
+    fn a_panic_becomes_internal_with_its_message() {
+        let status = entry(|| panic!("a deliberate test panic"));
+        assert_eq!(status, SIMD_SPH_ERROR_INTERNAL);
+        assert!(
+            message().contains("a deliberate test panic"),
+            "{}",
+            message()
+        );
+        let status = entry(|| std::panic::panic_any(42));
+        assert_eq!(status, SIMD_SPH_ERROR_INTERNAL);
+        assert!(message().contains("internal error"), "{}", message());
+        assert_eq!(entry(|| Ok(())), SIMD_SPH_OK);
+        assert_eq!(message(), "");
+    }
+
+    #[test]
+    fn messages_with_nul_are_kept_whole() {
+        let status = entry(|| Err(argument("before\0after".into())));
+        assert_eq!(status, SIMD_SPH_ERROR_ARGUMENT);
+        assert!(message().starts_with("before") && message().ends_with("after"));
+    }
+
+    #[test]
+    fn version_is_the_crates() {
+        // SAFETY: a static NUL-terminated string.
+        let v = unsafe { CStr::from_ptr(simd_sph_version()) };
+        assert_eq!(v.to_str().unwrap(), env!("CARGO_PKG_VERSION"));
+    }
+}

@@ -14,10 +14,7 @@ fn committed_header_is_current() {
             .lines()
             .zip(fresh.lines())
             .position(|(a, b)| a != b)
-            .map_or_else(
-                || committed.lines().count().min(fresh.lines().count()),
-                |i| i,
-            )
+            .unwrap_or_else(|| committed.lines().count().min(fresh.lines().count()))
             + 1;
         panic!(
             "{} is out of date (first difference at line {line}): run \
