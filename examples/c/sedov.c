@@ -155,7 +155,7 @@ static int check_errors(const struct blast *b) {
                         &sim);
     const char *msg = simd_sph_last_error();
     printf("negative mass at particle 7: status %d, \"%s\"\n", (int)s, msg);
-    if (s != SIMD_SPH_ERROR_INPUT || sim != NULL || strstr(msg, "particle 7") == NULL) {
+    if (s != SIMD_SPH_ERROR_INPUT || sim != NULL || strstr(msg, "particle id 7") == NULL) {
         fprintf(stderr, "expected SIMD_SPH_ERROR_INPUT (%d) naming particle 7\n",
                 SIMD_SPH_ERROR_INPUT);
         ok = 0;
