@@ -17,11 +17,18 @@ fn profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// The static library, built (or found current) by cargo with this test's
-/// profile and target dir, so the test works on a fresh clone whether or
-/// not cargo uplifted the staticlib before running the tests.
+/// The static library. Cargo compiles this crate's library for its
+/// integration tests with all its crate types, so the staticlib of the very
+/// code under test is in `<target>/<profile>/deps` (cargo does not copy it
+/// up to `<target>/<profile>` in a test run). Run outside cargo, or if that
+/// ever changes, the library is built with this test's profile and target
+/// dir.
 fn static_library() -> PathBuf {
     let profile = profile_dir();
+    let fresh = profile.join("deps/libsimd_sph_c.a");
+    if fresh.exists() {
+        return fresh;
+    }
     let target_dir = profile.parent().expect("<target>/<profile>");
     let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
