@@ -2,7 +2,7 @@
 //! 2D Sedov set-up as `examples/c/sedov.c --bench SIDE STEPS`, stepped
 //! through the facade `simd_sph_embed::Sim` directly.
 //!
-//! `cargo run --release -p simd-sph-capi --example step_time -- 128 200`
+//! `cargo run --release -p simd-sph-capi --example step_time -- 128 200 [THREADS]`
 
 use std::time::Instant;
 
@@ -22,11 +22,12 @@ fn cubic_shape(q: f64) -> f64 {
 fn main() {
     let args: Vec<usize> = std::env::args()
         .skip(1)
-        .map(|a| a.parse().expect("usage: step_time SIDE STEPS"))
+        .map(|a| a.parse().expect("usage: step_time SIDE STEPS [THREADS]"))
         .collect();
-    let (side, steps) = match args[..] {
-        [side, steps] => (side, steps),
-        _ => (128, 200),
+    let (side, steps, threads) = match args[..] {
+        [side, steps] => (side, steps, None),
+        [side, steps, threads] => (side, steps, Some(threads.to_string())),
+        _ => (128, 200, None),
     };
     let n = side * side;
     let dx = 1.0 / side as f64;
@@ -57,7 +58,10 @@ fn main() {
         lo: &[-0.5, -0.5],
         hi: &[0.5, 0.5],
     };
-    let options = [("gamma", "1.6666666666666667"), ("timestep", "global")];
+    let mut options = vec![("gamma", "1.6666666666666667"), ("timestep", "global")];
+    if let Some(threads) = &threads {
+        options.push(("threads", threads));
+    }
     let mut sim = Sim::from_arrays(2, Precision::F32, &arrays, &boundary, &options)
         .unwrap_or_else(|e| panic!("{e}"));
     sim.step().unwrap_or_else(|e| panic!("{e}"));

@@ -121,7 +121,12 @@ fn argument(message: String) -> Error {
 /// Runs one entry point's body: clears the last error, catches a panic, and
 /// turns the result into a status code and a message.
 fn entry(body: impl FnOnce() -> Result<(), Error>) -> simd_sph_status {
-    set_last_error("");
+    // Clearing an empty message would allocate a new one on every call.
+    LAST_ERROR.with(|e| {
+        if !e.borrow().is_empty() {
+            *e.borrow_mut() = CString::default();
+        }
+    });
     match catch_unwind(AssertUnwindSafe(body)) {
         Ok(Ok(())) => SIMD_SPH_OK,
         Ok(Err(e)) => {

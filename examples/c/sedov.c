@@ -8,7 +8,7 @@
  *      target/release/libsimd_sph_c.a -lm -lpthread -ldl
  *   ./sedov            # 64^2 particles to t = 0.1
  *   ./sedov 128 0.1    # particles per side, end time
- *   ./sedov --bench 128 200   # time 200 global steps of 128^2 (no check)
+ *   ./sedov --bench 128 200 [THREADS]   # time 200 global steps of 128^2
  *
  * Exit status: 0 if the shock radius is within 3% of the exact one and the
  * bad inputs gave the documented errors, 1 otherwise.
@@ -94,13 +94,14 @@ static int failed(const char *call, simd_sph_status status) {
     return 0;
 }
 
-static simd_sph_sim *create(const struct blast *b, const char *timestep) {
+static simd_sph_sim *create(const struct blast *b, const char *timestep, const char *threads) {
     static const double lo[2] = {-0.5, -0.5}, hi[2] = {0.5, 0.5};
     simd_sph_options *opts = NULL;
     simd_sph_sim *sim = NULL;
     simd_sph_status s = simd_sph_options_new(&opts);
     if (s == SIMD_SPH_OK) s = simd_sph_options_set(opts, "gamma", "1.6666666666666667");
     if (s == SIMD_SPH_OK) s = simd_sph_options_set(opts, "timestep", timestep);
+    if (s == SIMD_SPH_OK && threads) s = simd_sph_options_set(opts, "threads", threads);
     if (s == SIMD_SPH_OK)
         s = simd_sph_create(2, SIMD_SPH_F32, b->n, b->pos, b->vel, b->mass, b->u, NULL, lo, hi,
                             opts, &sim);
@@ -180,33 +181,43 @@ static double seconds(void) {
     return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
-/* --bench SIDE STEPS: the wall time of STEPS global steps (set-up and the
- * first density pass excluded), for comparison with the Rust path
- * (capi/examples/step_time.rs). */
-static int bench(size_t side, long steps) {
+/* --bench SIDE STEPS [THREADS]: the wall time of STEPS global steps
+ * (set-up and the first step excluded), for comparison with the same steps
+ * through the Rust facade (capi/examples/step_time.rs); then the cost of
+ * one call through the C boundary (status, catch_unwind, the thread-local
+ * message) on a call that does nothing else. */
+static int bench(size_t side, long steps, const char *threads) {
     struct blast b;
     if (!make_blast(side, &b)) return 1;
-    simd_sph_sim *sim = create(&b, "global");
+    simd_sph_sim *sim = create(&b, "global", threads);
     if (!sim) return 1;
     simd_sph_status s = simd_sph_step(sim);
     double t0 = seconds();
     for (long k = 0; k < steps && s == SIMD_SPH_OK; k++) s = simd_sph_step(sim);
     double wall = seconds() - t0;
     if (s != SIMD_SPH_OK) return !failed("simd_sph_step", s);
-    printf("c: %zu particles, %ld steps, %.3f s, %.4f ms/step\n", b.n, steps, wall,
-           1e3 * wall / (double)steps);
+    long calls = 10000000;
+    double time = 0.0, sum = 0.0;
+    t0 = seconds();
+    for (long k = 0; k < calls; k++) {
+        simd_sph_time(sim, &time);
+        sum += time;
+    }
+    double per_call = (seconds() - t0) / (double)calls;
+    printf("c: %zu particles, %ld steps, %.3f s, %.4f ms/step; %.1f ns per call (%g)\n", b.n,
+           steps, wall, 1e3 * wall / (double)steps, 1e9 * per_call, sum > 0.0 ? 1.0 : 0.0);
     simd_sph_free(sim);
     free_blast(&b);
     return 0;
 }
 
 int main(int argc, char **argv) {
-    if (argc == 4 && strcmp(argv[1], "--bench") == 0)
-        return bench((size_t)atol(argv[2]), atol(argv[3]));
+    if ((argc == 4 || argc == 5) && strcmp(argv[1], "--bench") == 0)
+        return bench((size_t)atol(argv[2]), atol(argv[3]), argc == 5 ? argv[4] : NULL);
     size_t side = argc > 1 ? (size_t)atol(argv[1]) : 64;
     double t_end = argc > 2 ? atof(argv[2]) : 0.1;
     if (side < 8 || !(t_end > 0.0)) {
-        fprintf(stderr, "usage: %s [PARTICLES_PER_SIDE [T_END]] | --bench SIDE STEPS\n", argv[0]);
+        fprintf(stderr, "usage: %s [PARTICLES_PER_SIDE [T_END]] | --bench SIDE STEPS [THREADS]\n", argv[0]);
         return 1;
     }
     printf("simd-sph %s: 2D Sedov blast, %zu^2 particles, t = %g\n", simd_sph_version(), side,
@@ -215,7 +226,7 @@ int main(int argc, char **argv) {
     if (!make_blast(side, &b)) return 1;
     int ok = check_errors(&b);
 
-    simd_sph_sim *sim = create(&b, "bins");
+    simd_sph_sim *sim = create(&b, "bins", NULL);
     if (!sim) return 1;
     simd_sph_status s = simd_sph_run_until(sim, t_end);
     if (s != SIMD_SPH_OK) return !failed("simd_sph_run_until", s);
