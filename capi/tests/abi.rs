@@ -62,40 +62,96 @@ fn gcd(a: usize, b: usize) -> usize {
     }
 }
 
-/// Creates a periodic f64 simulation of `l`; panics with the message on
-/// failure.
-fn create(l: &Lattice, options: &[(&str, &str)]) -> *mut simd_sph_sim {
-    let lo = [0.0, 0.0];
-    let hi = [1.0, 1.0];
+/// The unit square [0, 1)^2.
+static LO: [f64; 2] = [0.0, 0.0];
+static HI: [f64; 2] = [1.0, 1.0];
+
+/// The arguments of one `simd_sph_create` call: by default the particles of
+/// a lattice, f64, open boundaries, no options; a test changes the ones it
+/// is about.
+struct Create {
+    precision: simd_sph_precision,
+    n: usize,
+    pos: *const f64,
+    vel: *const f64,
+    mass: *const f64,
+    u: *const f64,
+    box_lo: *const f64,
+    box_hi: *const f64,
+    opts: *const simd_sph_options,
+}
+
+impl Create {
+    fn of(l: &Lattice) -> Create {
+        Create {
+            precision: SIMD_SPH_F64,
+            n: l.n,
+            pos: l.pos.as_ptr(),
+            vel: l.vel.as_ptr(),
+            mass: l.mass.as_ptr(),
+            u: l.u.as_ptr(),
+            box_lo: null(),
+            box_hi: null(),
+            opts: null(),
+        }
+    }
+
+    /// The status and the handle (NULL unless created).
+    fn call(&self) -> (simd_sph_status, *mut simd_sph_sim) {
+        let mut sim = std::ptr::dangling_mut::<simd_sph_sim>();
+        // SAFETY: the pointers are NULL or valid for `n` particles (the
+        // lattice outlives the call); `sim` is only written.
+        let status = unsafe {
+            simd_sph_create(
+                2,
+                self.precision,
+                self.n,
+                self.pos,
+                self.vel,
+                self.mass,
+                self.u,
+                null(),
+                self.box_lo,
+                self.box_hi,
+                self.opts,
+                &mut sim,
+            )
+        };
+        (status, sim)
+    }
+}
+
+/// An options list of `pairs`, to be freed by the caller.
+fn options(pairs: &[(&str, &str)]) -> *mut simd_sph_options {
     let mut opts = null_mut();
-    let mut sim = null_mut();
-    // SAFETY: every pointer is valid for the lengths documented.
+    // SAFETY: `opts` is writable; the strings are NUL-terminated.
     unsafe {
         assert_eq!(simd_sph_options_new(&mut opts), SIMD_SPH_OK);
-        for (name, value) in options {
+        for (name, value) in pairs {
             let (name, value) = (c(name), c(value));
             assert_eq!(
                 simd_sph_options_set(opts, name.as_ptr(), value.as_ptr()),
                 SIMD_SPH_OK
             );
         }
-        let status = simd_sph_create(
-            2,
-            SIMD_SPH_F64,
-            l.n,
-            l.pos.as_ptr(),
-            l.vel.as_ptr(),
-            l.mass.as_ptr(),
-            l.u.as_ptr(),
-            null(),
-            lo.as_ptr(),
-            hi.as_ptr(),
-            opts,
-            &mut sim,
-        );
-        simd_sph_options_free(opts);
-        assert_eq!(status, SIMD_SPH_OK, "{}", last_error());
     }
+    opts
+}
+
+/// Creates a periodic f64 simulation of `l` in the unit square; panics with
+/// the message on failure.
+fn create(l: &Lattice, pairs: &[(&str, &str)]) -> *mut simd_sph_sim {
+    let opts = options(pairs);
+    let (status, sim) = Create {
+        box_lo: LO.as_ptr(),
+        box_hi: HI.as_ptr(),
+        opts,
+        ..Create::of(l)
+    }
+    .call();
+    // SAFETY: made by `options`, freed once.
+    unsafe { simd_sph_options_free(opts) };
+    assert_eq!(status, SIMD_SPH_OK, "{}", last_error());
     assert!(!sim.is_null());
     sim
 }
@@ -167,84 +223,35 @@ fn null_handle_and_null_arguments_name_the_argument() {
 #[test]
 fn create_checks_its_pointers_and_leaves_out_null() {
     let l = lattice(8);
-    let mut sim = std::ptr::dangling_mut::<simd_sph_sim>();
-    let lo = [0.0, 0.0];
-    // SAFETY: the pointers are valid or NULL; `sim` is only written.
-    unsafe {
-        let status = simd_sph_create(
-            2,
-            SIMD_SPH_F32,
-            l.n,
-            l.pos.as_ptr(),
-            null(),
-            l.mass.as_ptr(),
-            l.u.as_ptr(),
-            null(),
-            null(),
-            null(),
-            null(),
-            &mut sim,
-        );
-        assert_eq!(status, SIMD_SPH_ERROR_ARGUMENT);
-        assert!(last_error().contains("`vel`"), "{}", last_error());
-        assert!(sim.is_null());
-        let status = simd_sph_create(
-            2,
-            SIMD_SPH_F32,
-            l.n,
-            l.pos.as_ptr(),
-            l.vel.as_ptr(),
-            l.mass.as_ptr(),
-            l.u.as_ptr(),
-            null(),
-            lo.as_ptr(),
-            null(),
-            null(),
-            &mut sim,
-        );
-        assert_eq!(status, SIMD_SPH_ERROR_ARGUMENT);
-        assert!(last_error().contains("box_hi"), "{}", last_error());
-        let status = simd_sph_create(
-            2,
-            7,
-            l.n,
-            l.pos.as_ptr(),
-            l.vel.as_ptr(),
-            l.mass.as_ptr(),
-            l.u.as_ptr(),
-            null(),
-            null(),
-            null(),
-            null(),
-            &mut sim,
-        );
-        assert_eq!(status, SIMD_SPH_ERROR_ARGUMENT);
-        assert!(last_error().contains("precision"), "{}", last_error());
+    let (status, sim) = Create {
+        vel: null(),
+        ..Create::of(&l)
     }
+    .call();
+    assert_eq!(status, SIMD_SPH_ERROR_ARGUMENT);
+    assert!(last_error().contains("`vel`"), "{}", last_error());
+    assert!(sim.is_null());
+    let (status, _) = Create {
+        box_lo: LO.as_ptr(),
+        ..Create::of(&l)
+    }
+    .call();
+    assert_eq!(status, SIMD_SPH_ERROR_ARGUMENT);
+    assert!(last_error().contains("box_hi"), "{}", last_error());
+    let (status, _) = Create {
+        precision: 7,
+        ..Create::of(&l)
+    }
+    .call();
+    assert_eq!(status, SIMD_SPH_ERROR_ARGUMENT);
+    assert!(last_error().contains("precision"), "{}", last_error());
 }
 
 #[test]
 fn bad_particle_is_an_input_error_naming_it() {
     let mut l = lattice(8);
     l.mass[7] = -1.0;
-    let mut sim = null_mut();
-    // SAFETY: valid pointers of the documented lengths.
-    let status = unsafe {
-        simd_sph_create(
-            2,
-            SIMD_SPH_F64,
-            l.n,
-            l.pos.as_ptr(),
-            l.vel.as_ptr(),
-            l.mass.as_ptr(),
-            l.u.as_ptr(),
-            null(),
-            null(),
-            null(),
-            null(),
-            &mut sim,
-        )
-    };
+    let (status, sim) = Create::of(&l).call();
     assert_eq!(status, SIMD_SPH_ERROR_INPUT, "{}", last_error());
     assert!(last_error().contains("particle id 7"), "{}", last_error());
     assert!(sim.is_null());
@@ -371,34 +378,17 @@ fn options_are_set_read_and_checked() {
     unsafe { simd_sph_free(sim) };
 
     // An unknown option at creation fails the creation, naming it.
-    let mut opts = null_mut();
-    let mut sim = null_mut();
-    // SAFETY: valid pointers of the documented lengths.
-    unsafe {
-        assert_eq!(simd_sph_options_new(&mut opts), SIMD_SPH_OK);
-        assert_eq!(
-            simd_sph_options_set(opts, unknown.as_ptr(), value.as_ptr()),
-            SIMD_SPH_OK
-        );
-        let status = simd_sph_create(
-            2,
-            SIMD_SPH_F64,
-            l.n,
-            l.pos.as_ptr(),
-            l.vel.as_ptr(),
-            l.mass.as_ptr(),
-            l.u.as_ptr(),
-            null(),
-            null(),
-            null(),
-            opts,
-            &mut sim,
-        );
-        simd_sph_options_free(opts);
-        assert_ne!(status, SIMD_SPH_OK);
-        assert!(last_error().contains("no_such_option"), "{}", last_error());
-        assert!(sim.is_null());
+    let opts = options(&[("no_such_option", "0.25")]);
+    let (status, sim) = Create {
+        opts,
+        ..Create::of(&l)
     }
+    .call();
+    // SAFETY: made by `options`, freed once.
+    unsafe { simd_sph_options_free(opts) };
+    assert_ne!(status, SIMD_SPH_OK);
+    assert!(last_error().contains("no_such_option"), "{}", last_error());
+    assert!(sim.is_null());
 }
 
 #[test]
@@ -428,16 +418,10 @@ fn last_error_is_per_thread() {
 #[test]
 fn named_problem_checkpoint_and_diagnostics() {
     let name = c("sedov");
-    let (n_opt, n_val) = (c("n"), c("16"));
-    let mut opts = null_mut();
+    let opts = options(&[("n", "16")]);
     let mut sim = null_mut();
     // SAFETY: valid pointers; the handles are freed once.
     unsafe {
-        assert_eq!(simd_sph_options_new(&mut opts), SIMD_SPH_OK);
-        assert_eq!(
-            simd_sph_options_set(opts, n_opt.as_ptr(), n_val.as_ptr()),
-            SIMD_SPH_OK
-        );
         let status = simd_sph_create_problem(name.as_ptr(), 2, SIMD_SPH_F64, opts, &mut sim);
         simd_sph_options_free(opts);
         assert_eq!(status, SIMD_SPH_OK, "{}", last_error());
