@@ -19,6 +19,24 @@ fn cubic_shape(q: f64) -> f64 {
     }
 }
 
+/// CPU seconds of the whole process (utime + stime of /proc/self/stat, in
+/// USER_HZ ticks), as sedov.c measures them; -1 where there is no /proc.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // After the name in parentheses: state (field 3) ... utime (14), stime (15).
+    let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
+    let ticks: Vec<f64> = after
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    match ticks[..] {
+        [utime, stime] => (utime + stime) / 100.0,
+        _ => -1.0,
+    }
+}
+
 fn main() {
     let args: Vec<usize> = std::env::args()
         .skip(1)
@@ -65,13 +83,14 @@ fn main() {
     let mut sim = Sim::from_arrays(2, Precision::F32, &arrays, &boundary, &options)
         .unwrap_or_else(|e| panic!("{e}"));
     sim.step().unwrap_or_else(|e| panic!("{e}"));
-    let t0 = Instant::now();
+    let (t0, c0) = (Instant::now(), cpu_seconds());
     for _ in 0..steps {
         sim.step().unwrap_or_else(|e| panic!("{e}"));
     }
-    let wall = t0.elapsed().as_secs_f64();
+    let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
     println!(
-        "rust: {n} particles, {steps} steps, {wall:.3} s, {:.4} ms/step",
-        1e3 * wall / steps as f64
+        "rust: {n} particles, {steps} steps, {wall:.3} s, {:.4} ms/step, cpu {:.4} ms/step",
+        1e3 * wall / steps as f64,
+        1e3 * cpu / steps as f64
     );
 }

@@ -175,14 +175,32 @@ static int check_errors(const struct blast *b) {
     return ok;
 }
 
+/* CPU seconds of the whole process, all its threads (utime + stime of
+ * /proc/self/stat, in clock ticks), so that a bench on a shared machine
+ * counts the work and not the waiting; -1 where there is no /proc. */
+static double cpu_seconds(void) {
+    FILE *f = fopen("/proc/self/stat", "r");
+    char buf[1024];
+    size_t len = f ? fread(buf, 1, sizeof buf - 1, f) : 0;
+    if (f) fclose(f);
+    buf[len] = 0;
+    char *p = strrchr(buf, ')');
+    unsigned long long utime = 0, stime = 0;
+    /* After the name: state (field 3) ... utime (14), stime (15). */
+    if (!p || sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu", &utime,
+                     &stime) != 2)
+        return -1.0;
+    return (double)(utime + stime) / 100.0; /* USER_HZ */
+}
+
 static double seconds(void) {
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
     return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
-/* --bench SIDE STEPS [THREADS]: the wall time of STEPS global steps
- * (set-up and the first step excluded), for comparison with the same steps
+/* --bench SIDE STEPS [THREADS]: the wall and CPU time of STEPS global
+ * steps (set-up and the first step excluded), for comparison with the same steps
  * through the Rust facade (capi/examples/step_time.rs); then the cost of
  * one call through the C boundary (status, catch_unwind, the thread-local
  * message) on a call that does nothing else. */
@@ -192,9 +210,9 @@ static int bench(size_t side, long steps, const char *threads) {
     simd_sph_sim *sim = create(&b, "global", threads);
     if (!sim) return 1;
     simd_sph_status s = simd_sph_step(sim);
-    double t0 = seconds();
+    double t0 = seconds(), c0 = cpu_seconds();
     for (long k = 0; k < steps && s == SIMD_SPH_OK; k++) s = simd_sph_step(sim);
-    double wall = seconds() - t0;
+    double wall = seconds() - t0, cpu = cpu_seconds() - c0;
     if (s != SIMD_SPH_OK) return !failed("simd_sph_step", s);
     long calls = 10000000;
     double time = 0.0, sum = 0.0;
@@ -204,8 +222,10 @@ static int bench(size_t side, long steps, const char *threads) {
         sum += time;
     }
     double per_call = (seconds() - t0) / (double)calls;
-    printf("c: %zu particles, %ld steps, %.3f s, %.4f ms/step; %.1f ns per call (%g)\n", b.n,
-           steps, wall, 1e3 * wall / (double)steps, 1e9 * per_call, sum > 0.0 ? 1.0 : 0.0);
+    printf("c: %zu particles, %ld steps, %.3f s, %.4f ms/step, cpu %.4f ms/step; %.1f ns per "
+           "call (%g)\n",
+           b.n, steps, wall, 1e3 * wall / (double)steps, 1e3 * cpu / (double)steps,
+           1e9 * per_call, sum > 0.0 ? 1.0 : 0.0);
     simd_sph_free(sim);
     free_blast(&b);
     return 0;
