@@ -27,9 +27,10 @@
  * THREAD SAFETY. A handle may be used by one thread at a time (calls on the
  * same handle from several threads need the caller's lock); different
  * handles may be used from different threads at once. The last-error
- * message is per thread. The library computes with its own worker threads
- * (option "threads", default: one per core); they never call back into the
- * caller.
+ * message is per thread. The library computes with worker threads of its
+ * own (option "threads": 0, the default, a shared pool of one thread per
+ * core; 1 the calling thread only; more a pool of that many per handle);
+ * they never call back into the caller. Results do not depend on it.
  *
  * ARRAYS. All values are double, whatever the precision the simulation
  * computes in. Vectors are row-major: particle i's position is
