@@ -25,7 +25,7 @@ use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
-use simd_sph_embed::{Arrays, Boundary, Error, ErrorKind, Precision, Sim};
+use simd_sph_embed::{Arrays, Boundary, Error, Precision, Sim};
 
 /// The status every call returns: `SIMD_SPH_OK` (0) or one of the
 /// `SIMD_SPH_ERROR_*` codes; then `simd_sph_last_error()` says what is wrong.
@@ -108,21 +108,16 @@ thread_local! {
 fn set_last_error(message: &str) {
     // A message with an interior NUL would end early in C: replace them.
     let text = CString::new(message.replace('\0', "\u{fffd}")).unwrap_or_default();
-    LAST_ERROR.with(|e| *e.borrow_mut() = text);
-}
-
-fn argument(message: String) -> Error {
-    Error {
-        kind: ErrorKind::Argument,
-        message,
-    }
+    // `try_with`: a call from a thread whose locals are being destroyed
+    // loses its message instead of panicking outside `catch_unwind`.
+    let _ = LAST_ERROR.try_with(|e| *e.borrow_mut() = text);
 }
 
 /// Runs one entry point's body: clears the last error, catches a panic, and
 /// turns the result into a status code and a message.
 fn entry(body: impl FnOnce() -> Result<(), Error>) -> simd_sph_status {
     // Clearing an empty message would allocate a new one on every call.
-    LAST_ERROR.with(|e| {
+    let _ = LAST_ERROR.try_with(|e| {
         if !e.borrow().is_empty() {
             *e.borrow_mut() = CString::default();
         }
@@ -153,12 +148,26 @@ fn entry(body: impl FnOnce() -> Result<(), Error>) -> simd_sph_status {
 /// `ptr` is NULL or points to a NUL-terminated string that outlives `'a`.
 unsafe fn text<'a>(ptr: *const c_char, what: &str) -> Result<&'a str, Error> {
     if ptr.is_null() {
-        return Err(argument(format!("`{what}` is NULL")));
+        return Err(Error::argument(format!("`{what}` is NULL")));
     }
     // SAFETY: non-NULL and NUL-terminated by the caller's contract.
     let s = unsafe { CStr::from_ptr(ptr) };
     s.to_str()
-        .map_err(|e| argument(format!("`{what}` is not UTF-8: {e}")))
+        .map_err(|e| Error::argument(format!("`{what}` is not UTF-8: {e}")))
+}
+
+/// A buffer of `len` doubles at `ptr` is not NULL and not longer than a
+/// slice can be (a garbage length must not become undefined behaviour).
+fn check_buffer(ptr: *const f64, len: usize, what: &str) -> Result<(), Error> {
+    if ptr.is_null() {
+        return Err(Error::argument(format!("`{what}` is NULL")));
+    }
+    if len > isize::MAX as usize / std::mem::size_of::<f64>() {
+        return Err(Error::argument(format!(
+            "`{what}`: a length of {len} doubles is impossible"
+        )));
+    }
+    Ok(())
 }
 
 /// `len` doubles at `ptr`; `what` names the argument in the error.
@@ -166,9 +175,7 @@ unsafe fn text<'a>(ptr: *const c_char, what: &str) -> Result<&'a str, Error> {
 /// # Safety
 /// `ptr` is NULL or points to `len` readable doubles that outlive `'a`.
 unsafe fn doubles<'a>(ptr: *const f64, len: usize, what: &str) -> Result<&'a [f64], Error> {
-    if ptr.is_null() {
-        return Err(argument(format!("`{what}` is NULL")));
-    }
+    check_buffer(ptr, len, what)?;
     // SAFETY: non-NULL, and `len` readable doubles by the caller's contract.
     Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
 }
@@ -179,9 +186,7 @@ unsafe fn doubles<'a>(ptr: *const f64, len: usize, what: &str) -> Result<&'a [f6
 /// `ptr` is NULL or points to `len` writable doubles, not aliased, that
 /// outlive `'a`.
 unsafe fn doubles_mut<'a>(ptr: *mut f64, len: usize, what: &str) -> Result<&'a mut [f64], Error> {
-    if ptr.is_null() {
-        return Err(argument(format!("`{what}` is NULL")));
-    }
+    check_buffer(ptr, len, what)?;
     // SAFETY: non-NULL, `len` writable unaliased doubles by the contract.
     Ok(unsafe { std::slice::from_raw_parts_mut(ptr, len) })
 }
@@ -194,7 +199,7 @@ unsafe fn sim_ref<'a>(sim: *const simd_sph_sim) -> Result<&'a Sim, Error> {
     // SAFETY: a live handle (the caller's contract) or NULL, checked here.
     unsafe { sim.as_ref() }
         .map(|s| &s.sim)
-        .ok_or_else(|| argument("`sim` is NULL".to_string()))
+        .ok_or_else(|| Error::argument("`sim` is NULL"))
 }
 
 /// The simulation behind a handle, mutable.
@@ -205,7 +210,7 @@ unsafe fn sim_mut<'a>(sim: *mut simd_sph_sim) -> Result<&'a mut Sim, Error> {
     // SAFETY: a live handle (the caller's contract) or NULL, checked here.
     unsafe { sim.as_mut() }
         .map(|s| &mut s.sim)
-        .ok_or_else(|| argument("`sim` is NULL".to_string()))
+        .ok_or_else(|| Error::argument("`sim` is NULL"))
 }
 
 /// Writes `value` to `*out`.
@@ -214,7 +219,7 @@ unsafe fn sim_mut<'a>(sim: *mut simd_sph_sim) -> Result<&'a mut Sim, Error> {
 /// `out` is NULL or points to a writable `T`.
 unsafe fn put<T>(out: *mut T, value: T, what: &str) -> Result<(), Error> {
     if out.is_null() {
-        return Err(argument(format!("`{what}` is NULL")));
+        return Err(Error::argument(format!("`{what}` is NULL")));
     }
     // SAFETY: non-NULL and writable by the caller's contract.
     unsafe { out.write(value) };
@@ -231,7 +236,7 @@ unsafe fn make(
     build: impl FnOnce() -> Result<Sim, Error>,
 ) -> Result<(), Error> {
     if out.is_null() {
-        return Err(argument("`out` is NULL".to_string()));
+        return Err(Error::argument("`out` is NULL"));
     }
     // SAFETY: non-NULL and writable by the caller's contract; NULL until a
     // simulation was made, so the caller never sees a stale handle.
@@ -247,7 +252,7 @@ fn precision(p: simd_sph_precision) -> Result<Precision, Error> {
     match p {
         SIMD_SPH_F32 => Ok(Precision::F32),
         SIMD_SPH_F64 => Ok(Precision::F64),
-        other => Err(argument(format!(
+        other => Err(Error::argument(format!(
             "`precision` is {other}: expected SIMD_SPH_F32 ({SIMD_SPH_F32}) or SIMD_SPH_F64 ({SIMD_SPH_F64})"
         ))),
     }
@@ -274,10 +279,11 @@ unsafe fn option_pairs<'a>(opts: *const simd_sph_options) -> Vec<(&'a str, &'a s
 /// library on this thread; copy it to keep it. Never NULL.
 #[no_mangle]
 pub extern "C" fn simd_sph_last_error() -> *const c_char {
-    // `with` cannot fail here (the value is not being destroyed while the
-    // thread still calls in); the pointer stays valid until the next call
-    // replaces the CString.
-    LAST_ERROR.with(|e| e.borrow().as_ptr())
+    // The pointer stays valid until the next call replaces the CString; a
+    // thread whose locals are being destroyed gets a static "".
+    LAST_ERROR
+        .try_with(|e| e.borrow().as_ptr())
+        .unwrap_or(c"".as_ptr())
 }
 
 /// The library's version, e.g. "0.1.0". A static string; never NULL.
@@ -317,7 +323,7 @@ pub unsafe extern "C" fn simd_sph_options_set(
 ) -> simd_sph_status {
     entry(|| {
         // SAFETY: a live options list (the caller's contract) or NULL.
-        let opts = unsafe { opts.as_mut() }.ok_or_else(|| argument("`opts` is NULL".into()))?;
+        let opts = unsafe { opts.as_mut() }.ok_or_else(|| Error::argument("`opts` is NULL"))?;
         // SAFETY: NULL or NUL-terminated (the caller's contract).
         let (name, value) = unsafe { (text(name, "name")?, text(value, "value")?) };
         opts.pairs.retain(|(n, _)| n != name);
@@ -379,9 +385,9 @@ pub unsafe extern "C" fn simd_sph_create(
         unsafe {
             make(out, || {
                 let precision = self::precision(precision)?;
-                let nd = n
-                    .checked_mul(dim)
-                    .ok_or_else(|| argument(format!("`n` * `dim` = {n} * {dim} overflows")))?;
+                let nd = n.checked_mul(dim).ok_or_else(|| {
+                    Error::argument(format!("`n` * `dim` = {n} * {dim} overflows"))
+                })?;
                 // SAFETY: each pointer is NULL (checked) or holds as many
                 // doubles as documented (the caller's contract).
                 let arrays = Arrays {
@@ -403,9 +409,8 @@ pub unsafe extern "C" fn simd_sph_create(
                         hi: doubles(box_hi, dim, "box_hi")?,
                     },
                     _ => {
-                        return Err(argument(
-                            "`box_lo` and `box_hi` must both be NULL (open) or both be given (periodic)"
-                                .into(),
+                        return Err(Error::argument(
+                            "`box_lo` and `box_hi` must both be NULL (open) or both be given (periodic)",
                         ))
                     }
                 };
@@ -546,7 +551,7 @@ pub unsafe extern "C" fn simd_sph_get_option(
             unsafe { needed.write(len) };
         }
         if capacity < len || buf.is_null() {
-            return Err(argument(format!(
+            return Err(Error::argument(format!(
                 "the value of option {name:?} needs {len} bytes, `buf` has {capacity}{}",
                 if buf.is_null() {
                     " (`buf` is NULL)"
@@ -736,7 +741,7 @@ pub unsafe extern "C" fn simd_sph_interpolate(
         let (sim, field) = unsafe { (sim_ref(sim)?, text(field, "field")?) };
         let len = n_points
             .checked_mul(sim.dim())
-            .ok_or_else(|| argument(format!("`n_points` = {n_points} overflows")))?;
+            .ok_or_else(|| Error::argument(format!("`n_points` = {n_points} overflows")))?;
         // SAFETY: NULL (checked) or `len` / `n_points` doubles (the contract).
         let (points, out) = unsafe {
             (
@@ -849,7 +854,7 @@ mod tests {
 
     #[test]
     fn messages_with_nul_are_kept_whole() {
-        let status = entry(|| Err(argument("before\0after".into())));
+        let status = entry(|| Err(Error::argument("before\0after")));
         assert_eq!(status, SIMD_SPH_ERROR_ARGUMENT);
         assert!(message().starts_with("before") && message().ends_with("after"));
     }

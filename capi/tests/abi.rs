@@ -273,6 +273,12 @@ fn short_buffer_unknown_field_and_non_utf8_name_are_argument_errors() {
             SIMD_SPH_ERROR_ARGUMENT
         );
         assert!(!last_error().is_empty());
+        // A garbage length is refused before any slice is made of it.
+        assert_eq!(
+            simd_sph_read_field(sim, pos.as_ptr(), out.as_mut_ptr(), usize::MAX),
+            SIMD_SPH_ERROR_ARGUMENT
+        );
+        assert!(last_error().contains("`out`"), "{}", last_error());
         assert_eq!(
             simd_sph_read_field(sim, nope.as_ptr(), out.as_mut_ptr(), l.n),
             SIMD_SPH_ERROR_ARGUMENT
