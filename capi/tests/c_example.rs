@@ -59,8 +59,11 @@ fn sedov_from_c_finds_the_shock_within_three_percent() {
     let lib = static_library();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let exe = profile_dir().join("sedov-c-example");
+    // $CC may carry words of its own ("ccache gcc", "gcc -m64").
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_string());
-    let compile = Command::new(&cc)
+    let mut words = cc.split_whitespace();
+    let compile = Command::new(words.next().unwrap_or("cc"))
+        .args(words)
         .args([
             "-O2",
             "-std=c99",
