@@ -404,13 +404,45 @@ impl Sim {
             "written by simd-sph-embed; problem end time {:?}\n",
             self.end_time
         );
-        each!(&self.any, s => simd_sph_tools::checkpoint::save(path, s, &settings).map_err(Error::io))
+        each!(&self.any, s => simd_sph_formats::checkpoint::save(path, s, &settings).map_err(Error::io))
+    }
+
+    /// Writes a snapshot of the particles now: `format` "csv", "vtk" or
+    /// "hdf5" (the last with the cargo feature `hdf5`), or "" for the one
+    /// the extension names (.csv, .vtu, .hdf5/.h5). Mid-block (bins) it
+    /// holds the predicted velocities and energies, every particle's at the
+    /// current time.
+    pub fn write_snapshot(&self, path: &Path, format: &str) -> Result<()> {
+        use simd_sph_formats::snapfile::{self, SnapFormat};
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        let chosen = match format.trim() {
+            "" if snapfile::is_hdf5(path) => Some(SnapFormat::Hdf5),
+            "" => match ext.as_deref() {
+                Some("csv") => Some(SnapFormat::Csv),
+                Some("vtu") => Some(SnapFormat::Vtk),
+                _ => None,
+            },
+            name => SnapFormat::from_name(name),
+        };
+        let format = chosen.ok_or_else(|| {
+            Error::argument(format!(
+                "snapshot {}: format {format:?}: expected csv, vtk or hdf5 (or \"\" with a .csv, \
+                 .vtu or .hdf5 file name)",
+                path.display()
+            ))
+        })?;
+        let snap = each!(&self.any, s => snapshot_of(s));
+        format
+            .write(path, &snap)
+            .map_err(|e| Error::io(format!("{e:#}")))
     }
 
     /// A simulation from a checkpoint; its dimension and precision are the
     /// file's.
     pub fn load_checkpoint(path: &Path) -> Result<Sim> {
-        use simd_sph_tools::checkpoint;
+        use simd_sph_formats::checkpoint;
         let kind = checkpoint::kind(path).map_err(Error::io)?;
         let precision = match kind.value_bytes {
             4 => Precision::F32,
@@ -433,9 +465,26 @@ impl Sim {
 }
 
 fn load<T: Real, const D: usize>(path: &Path) -> Result<Simulation<T, D>> {
-    simd_sph_tools::checkpoint::load::<T, D>(path)
+    simd_sph_formats::checkpoint::load::<T, D>(path)
         .map(|(s, _)| s)
         .map_err(Error::io)
+}
+
+fn snapshot_of<T: Real, const D: usize>(
+    s: &Simulation<T, D>,
+) -> simd_sph_formats::snapshot::Snapshot {
+    let gamma = s.config.eos.gamma();
+    let p = &s.particles;
+    let range = 0..p.len();
+    if s.block.is_none() {
+        return simd_sph_formats::convert::to_snapshot_range(
+            p, &s.domain, gamma, s.time, s.steps, range,
+        );
+    }
+    let mut now = p.clone();
+    now.vel.clone_from(&p.vel_pred);
+    now.u.clone_from(&p.u_pred);
+    simd_sph_formats::convert::to_snapshot_range(&now, &s.domain, gamma, s.time, s.steps, range)
 }
 
 fn dim_of<T: Real, const D: usize>(_: &Simulation<T, D>) -> usize {
