@@ -300,6 +300,19 @@ void simd_sph_free(simd_sph_sim *sim);
 simd_sph_status simd_sph_save_checkpoint(const simd_sph_sim *sim, const char *path);
 
 /**
+ * Writes a snapshot of the particles now to `path` in `format`: "csv",
+ * "vtk" (or "hdf5" where the library was built with HDF5), or "" for the
+ * one the extension names (.csv, .vtu, .hdf5/.h5).
+ *
+ * # Safety
+ * `sim` is NULL or a live handle; `path` and `format` are NULL or
+ * NUL-terminated.
+ */
+simd_sph_status simd_sph_write_snapshot(const simd_sph_sim *sim,
+                                        const char *path,
+                                        const char *format);
+
+/**
  * Sets option `name` of a live simulation to `value` (the names of
  * `simd_sph_options_set`, less the problem-only ones); it takes effect from
  * the next step.

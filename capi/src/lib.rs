@@ -503,6 +503,27 @@ pub unsafe extern "C" fn simd_sph_save_checkpoint(
     })
 }
 
+/// Writes a snapshot of the particles now to `path` in `format`: "csv",
+/// "vtk" (or "hdf5" where the library was built with HDF5), or "" for the
+/// one the extension names (.csv, .vtu, .hdf5/.h5).
+///
+/// # Safety
+/// `sim` is NULL or a live handle; `path` and `format` are NULL or
+/// NUL-terminated.
+#[no_mangle]
+pub unsafe extern "C" fn simd_sph_write_snapshot(
+    sim: *const simd_sph_sim,
+    path: *const c_char,
+    format: *const c_char,
+) -> simd_sph_status {
+    entry(|| {
+        // SAFETY: NULL (checked) or live / NUL-terminated (the contract).
+        let (sim, path, format) =
+            unsafe { (sim_ref(sim)?, text(path, "path")?, text(format, "format")?) };
+        sim.write_snapshot(Path::new(path), format)
+    })
+}
+
 /// Sets option `name` of a live simulation to `value` (the names of
 /// `simd_sph_options_set`, less the problem-only ones); it takes effect from
 /// the next step.

@@ -481,6 +481,16 @@ fn named_problem_checkpoint_and_diagnostics() {
         );
         assert!(none.is_null());
 
+        // A snapshot file appears.
+        let csv = dir.join("sedov.csv");
+        let (csv_path, format) = (c(csv.to_str().unwrap()), c("csv"));
+        assert_eq!(
+            simd_sph_write_snapshot(sim, csv_path.as_ptr(), format.as_ptr()),
+            SIMD_SPH_OK,
+            "{}",
+            last_error()
+        );
+        assert!(std::fs::metadata(&csv).unwrap().len() > 0);
         std::fs::remove_dir_all(&dir).unwrap();
 
         // Interpolated density far from the blast is the ambient one.
