@@ -8,7 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-VENV="${SIMD_SPH_SWIFTSIMIO_VENV:-target/venv-swiftsimio}"
+VENV="${SIMD_SPH_SWIFTSIMIO_VENV:-$PWD/target/venv-swiftsimio}"
 # The version the checks were written against (its reader, units and
 # projection kernel); a newer one may change what it expects of a file.
 SPEC="swiftsimio==12.4.0"
