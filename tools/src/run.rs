@@ -13,15 +13,16 @@ use simd_sph::{
     AlphaSource, Config, DensityMethod, Domain, KernelKind, Real, Simulation, TimeStepping,
     ViscosityForm,
 };
-use simd_sph_tools::checkpoint;
-use simd_sph_tools::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine, StepCounts};
-use simd_sph_tools::snapshot::Snapshot;
+use simd_sph_formats::checkpoint;
+use simd_sph_formats::convert;
+use simd_sph_formats::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine, StepCounts};
+use simd_sph_formats::render::{self, MapField};
+use simd_sph_formats::snapfile::{self, SnapFormat};
+use simd_sph_formats::snapshot::Snapshot;
 
 use crate::accuracy::{self, Accuracy};
-use crate::convert;
+use crate::options::{self, HConvArg, MapFieldArg, SnapFormatArg};
 use crate::reference::{self, Reference, Tube};
-use crate::render::{self, MapField};
-use crate::snapfile::{self, SnapFormat};
 
 /// The built-in problems.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -135,7 +136,7 @@ pub struct RunArgs {
     /// marker (simd-sph's `Convention` attribute or `# simd-sph` line,
     /// SWIFT's HydroScheme group) wins.
     #[arg(long, value_enum, requires = "ic")]
-    pub h_convention: Option<snapfile::HConv>,
+    pub h_convention: Option<HConvArg>,
     /// Periodic box for --ic: L (the box [0, L) on every axis) or lo,hi per
     /// axis (x0,x1[,y0,y1[,z0,z1]]). Default: the file's box (HDF5
     /// Header/BoxSize L: [0, L), or [-L/2, L/2) if the particles lie there;
@@ -236,14 +237,14 @@ pub struct RunArgs {
     /// repeat the option or give a list (csv,vtk). The final state is
     /// always final.csv, plus final.<ext> of each format.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "csv")]
-    pub snap_format: Vec<SnapFormat>,
+    pub snap_format: Vec<SnapFormatArg>,
     /// Write a picture DIR/frame_NNNNNN.png every K steps, from step 0
     /// (0: none). 3D runs show the slice through the box centre.
     #[arg(long, default_value_t = 0)]
     pub render_every: u64,
     /// The field of the frames: rho, u, p, v (speed).
-    #[arg(long, value_enum, default_value_t = MapField::Rho)]
-    pub field: MapField,
+    #[arg(long, value_enum, default_value_t = MapFieldArg::Rho)]
+    pub field: MapFieldArg,
     /// Frames on a log10 colour scale.
     #[arg(long)]
     pub log: bool,
@@ -284,12 +285,12 @@ impl RunArgs {
 /// Reads the initial conditions, then dispatches on precision and
 /// dimension (by default the file's).
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
-    for f in &args.snap_format {
-        f.check_available()?;
+    for &f in &args.snap_format {
+        SnapFormat::from(f).check_available()?;
     }
     let ic = match &args.ic {
         Some(path) => Some(
-            snapfile::read(path, args.h_convention)
+            snapfile::read(path, args.h_convention.map(Into::into))
                 .with_context(|| format!("reading initial conditions {}", path.display()))?,
         ),
         None => None,
@@ -326,29 +327,18 @@ fn state(name: &str, v: &Option<Vec<f64>>, default: State) -> anyhow::Result<Sta
     }
 }
 
-/// Sod's left and right states (Sod 1978).
-const SOD_LEFT: State = State {
-    rho: 1.0,
-    v: 0.0,
-    p: 1.0,
-};
-const SOD_RIGHT: State = State {
-    rho: 0.125,
-    v: 0.0,
-    p: 0.1,
-};
+use simd_sph::problem::{self, ProblemOptions, SOD_LEFT, SOD_RIGHT};
 
-fn default_n(problem: Problem, dim: usize) -> usize {
-    match (problem, dim) {
-        (Problem::Sod, 1) => 800,
-        (Problem::Sod, _) => 200,
-        (Problem::Uniform, 1) => 4096,
-        (Problem::Uniform, 2) => 256,
-        (Problem::Uniform, _) => 32,
-        (Problem::Noh, 1) => 1000,
-        (_, 3) => 32,
-        (_, 1) => 1000,
-        _ => 128,
+impl From<Problem> for problem::Problem {
+    fn from(p: Problem) -> Self {
+        match p {
+            Problem::Sod => problem::Problem::Sod,
+            Problem::Sedov => problem::Problem::Sedov,
+            Problem::Kh => problem::Problem::Kh,
+            Problem::Gresho => problem::Problem::Gresho,
+            Problem::Noh => problem::Problem::Noh,
+            Problem::Uniform => problem::Problem::Uniform,
+        }
     }
 }
 
@@ -360,7 +350,7 @@ fn ic_domain<T: Real, const D: usize>(
     snap: &Snapshot,
 ) -> anyhow::Result<Domain<T, D>> {
     let axes = match &args.box_edges {
-        Some(b) => snapfile::parse_box(b, D)?,
+        Some(b) => options::parse_box(b, D)?,
         None => {
             let mut axes = [None; 3];
             for (k, axis) in axes.iter_mut().enumerate().take(D) {
@@ -419,60 +409,28 @@ fn setup<T: Real, const D: usize>(
         ));
     }
     let problem = args.problem.expect("clap requires a problem without --ic");
-    let n = args.n.unwrap_or(default_n(problem, D));
-    let need_2d = |name: &str| -> anyhow::Result<()> {
-        if D != 2 {
-            bail!("the {name} problem is two-dimensional: use --dim 2");
-        }
-        Ok(())
-    };
-    let lattice = |default: ic::Lattice| args.lattice.map_or(default, ic::Lattice::from);
+    if problem::Problem::from(problem).only_2d() && D != 2 {
+        bail!(
+            "the {} problem is two-dimensional: use --dim 2",
+            problem::Problem::from(problem)
+        );
+    }
     if args.lattice.is_some() && matches!(problem, Problem::Sod | Problem::Uniform) {
         bail!("--lattice applies to sedov, gresho, kh and noh");
     }
-    let seed = args.seed;
-    let s: Setup<T, D> = match problem {
-        Problem::Sod => {
-            let left = state("left", &args.left, SOD_LEFT)?;
-            let right = state("right", &args.right, SOD_RIGHT)?;
-            ic::shock_tube(n, left, right, args.gamma.unwrap_or(1.4))?
-        }
-        Problem::Sedov => ic::sedov_with(
-            n,
-            args.energy,
-            1.0,
-            args.gamma.unwrap_or(5.0 / 3.0),
-            lattice(ic::Lattice::Square),
-            seed,
-        )?,
-        Problem::Kh => {
-            need_2d("kh")?;
-            cast_2d(ic::kelvin_helmholtz_with::<T>(
-                n,
-                lattice(ic::Lattice::Square),
-                seed,
-            )?)
-        }
-        Problem::Gresho => {
-            need_2d("gresho")?;
-            cast_2d(ic::gresho_with::<T>(
-                n,
-                lattice(ic::Lattice::Hexagonal),
-                seed,
-            )?)
-        }
-        Problem::Noh => ic::noh_with(n, lattice(ic::Lattice::Square), seed)?,
-        Problem::Uniform => ic::uniform(n, 1.0, 1.0, args.jitter, args.seed)?,
+    let options = ProblemOptions {
+        n: args.n,
+        lattice: args.lattice.map(ic::Lattice::from),
+        gamma: args.gamma,
+        energy: args.energy,
+        seed: args.seed,
+        jitter: args.jitter,
+        left: state("left", &args.left, SOD_LEFT)?,
+        right: state("right", &args.right, SOD_RIGHT)?,
     };
+    let s: Setup<T, D> = problem::setup(problem.into(), &options)?;
     let name = format!("{problem:?}").to_lowercase();
     Ok((s, name))
-}
-
-/// A 2D set-up seen as dimension D (only called when D == 2).
-fn cast_2d<T: Real, const D: usize>(s: Setup<T, 2>) -> Setup<T, D> {
-    assert_eq!(D, 2);
-    let any: Box<dyn std::any::Any> = Box::new(s);
-    *any.downcast::<Setup<T, D>>().expect("D == 2")
 }
 
 /// The kernel and hydrodynamics options of a run, for its summary.
@@ -535,11 +493,6 @@ fn parse_max_step_ratio(s: &str) -> Result<MaxStepRatio, String> {
         ));
     }
     Ok(MaxStepRatio(Some(r)))
-}
-
-/// The problems whose time steps span decades: bins by default.
-fn blast(problem: Option<Problem>) -> bool {
-    matches!(problem, Some(Problem::Sedov | Problem::Noh))
 }
 
 /// `--timestep`'s help, with the library's default.
@@ -634,16 +587,19 @@ fn config(args: &RunArgs, dim: usize, gamma: f64) -> Config {
         c.cfl = x;
     }
     c.fixed_dt = args.dt;
-    // Without --timestep: bins for the blasts, whose time steps span
-    // decades (README job, Sedov 128^2: 5.9 s against 7.4 s, 243 against
-    // 1295 full-box updates); elsewhere the library's default, the global
-    // step (bins cost 9-18% more on the uniform box and KH, where every
-    // particle needs about the same step: BENCHMARKS.md).
+    // Without --timestep: the problem's (`Problem::default_timestep`:
+    // bins for the blasts), else the library's global step.
     match args.timestep {
         Some(TimestepName::Global) => c.timestep = TimeStepping::Global,
         Some(TimestepName::Bins) => c.timestep = TimeStepping::Bins,
-        None if blast(args.problem) => c.timestep = TimeStepping::Bins,
-        None => {}
+        None => {
+            if let Some(t) = args
+                .problem
+                .and_then(|p| problem::Problem::from(p).default_timestep())
+            {
+                c.timestep = t;
+            }
+        }
     }
     if let Some(MaxStepRatio(r)) = args.max_step_ratio {
         c.max_step_ratio = r;
@@ -767,7 +723,7 @@ fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> a
         checkpoint_every: args.checkpoint_every,
         formats: dedup(&args.snap_format),
         render_every: args.render_every,
-        field: args.field,
+        field: args.field.into(),
         log: args.log,
         quiet: args.quiet,
         out: args.out.clone(),
@@ -791,9 +747,9 @@ fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> a
 }
 
 /// The formats in their first order, each once.
-fn dedup(formats: &[SnapFormat]) -> Vec<SnapFormat> {
+fn dedup(formats: &[SnapFormatArg]) -> Vec<SnapFormat> {
     let mut out = Vec::new();
-    for &f in formats {
+    for f in formats.iter().map(|&f| SnapFormat::from(f)) {
         if !out.contains(&f) {
             out.push(f);
         }
