@@ -476,15 +476,17 @@ fn snapshot_of<T: Real, const D: usize>(
     let gamma = s.config.eos.gamma();
     let p = &s.particles;
     let range = 0..p.len();
-    if s.block.is_none() {
-        return simd_sph_formats::convert::to_snapshot_range(
-            p, &s.domain, gamma, s.time, s.steps, range,
-        );
-    }
-    let mut now = p.clone();
-    now.vel.clone_from(&p.vel_pred);
-    now.u.clone_from(&p.u_pred);
-    simd_sph_formats::convert::to_snapshot_range(&now, &s.domain, gamma, s.time, s.steps, range)
+    let mut snap = if s.block.is_none() {
+        simd_sph_formats::convert::to_snapshot_range(p, &s.domain, gamma, s.time, s.steps, range)
+    } else {
+        let mut now = p.clone();
+        now.vel.clone_from(&p.vel_pred);
+        now.u.clone_from(&p.u_pred);
+        simd_sph_formats::convert::to_snapshot_range(&now, &s.domain, gamma, s.time, s.steps, range)
+    };
+    // HDF5 files name the kernel and write h in its SWIFT convention.
+    snap.kernel = s.config.kernel;
+    snap
 }
 
 fn dim_of<T: Real, const D: usize>(_: &Simulation<T, D>) -> usize {

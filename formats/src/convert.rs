@@ -43,6 +43,8 @@ pub fn to_snapshot_range<T: Real, const D: usize>(
         h: Some(f(&p.h)),
         rho: Some(f(&p.rho)),
         p: Some(f(&p.pressure)),
+        kernel: Default::default(),
+        units: Default::default(),
     }
 }
 

@@ -1,18 +1,44 @@
-//! HDF5 snapshots in the SWIFT/GADGET layout (feature `hdf5`).
+//! HDF5 snapshots as SWIFT writes them (feature `hdf5`), so that SWIFT's
+//! own tools (swiftsimio, its plotting scripts) and h5py open them.
 //!
-//! Written: group `Header` (BoxSize, Time, NumPart_ThisFile, NumPart_Total,
-//! NumPart_Total_HighWord, MassTable, NumFilesPerSnapshot, Dimension,
-//! Flag_Entropy_ICs, Flag_DoublePrecision, plus our Step and Periodic),
-//! group `PartType0` (Coordinates and Velocities N x 3 with zeros beyond
-//! the dimension, Masses, InternalEnergy, SmoothingLength, Density,
-//! Pressure, ParticleIDs; all f64 except the u64 ids), group
-//! `HydroScheme` naming the kernel and its support convention, and group
-//! `Units` (all 1.0: the units are the caller's).
+//! Written, with SWIFT's names, types and one-element-array shapes (the
+//! names and layout follow SWIFT's `src/single_io.c`, `src/common_io.c`
+//! and `src/hydro/Minimal/hydro_io.h`; see docs/FORMATS.md):
+//! * `Header`: BoxSize (3), Time, Dimension, Redshift 0, Scale-factor 1,
+//!   Shift (3), NumPart_ThisFile / NumPart_Total / NumPart_Total_HighWord
+//!   / TotalNumberOfParticles / MassTable / Flag_Entropy_ICs /
+//!   CanHaveTypes (7 particle types, gas only), NumFilesPerSnapshot 1,
+//!   ThisFile 0, OutputType "FullVolume", Code "simd-sph"; and ours:
+//!   Step, Periodic (3), Flag_DoublePrecision.
+//! * `Units` and `InternalCodeUnits`: the cgs value of the unit of mass,
+//!   length, time (current, temperature: 1), from [`Units`] (default cgs:
+//!   simd-sph itself has no units, the numbers are the caller's).
+//! * `Cosmology` ("Cosmological run" 0), `Code`, `Policy`, `Parameters`
+//!   (InitialConditions:periodic), `HydroScheme` (Kernel function and
+//!   Kernel gamma as SWIFT names them, Dimension, Adiabatic index).
+//! * `PartType0`: Coordinates and Velocities N x 3 (zeros beyond the
+//!   dimension), Masses, SmoothingLengths, InternalEnergies, Densities,
+//!   Pressures (f64), ParticleIDs (u64); each with SWIFT's unit
+//!   attributes (U_M/U_L/U_t/U_I/U_T exponents, the conversion factors to
+//!   cgs, a-scale and h-scale exponents, the cgs expression, Description).
 //!
-//! Read: the same layout, so initial conditions made for SWIFT or GADGET
-//! load too: 1D, 2D or 3D (from `Dimension`, the Coordinates shape N x dim,
-//! or BoxSize), f32 or f64, SWIFT's plural names (InternalEnergies,
-//! SmoothingLengths, Densities, Pressures), SmoothingLength, Density and
+//! Two conventions differ from simd-sph's own and are undone on reading:
+//! * SmoothingLengths holds SWIFT's h = support radius / kernel_gamma,
+//!   kernel_gamma of the run's kernel in `HydroScheme/Kernel gamma`
+//!   (SWIFT's tools read h this way and know no marker); its
+//!   `Convention` attribute says so.
+//! * Coordinates lie in [0, BoxSize) as in SWIFT: our centred problems
+//!   ([-L/2, L/2)) are written shifted by `Header/Shift` (SWIFT's name for
+//!   the shift it applies to initial conditions: file = ours + Shift);
+//!   open axes get a box around the particles.
+//! So Coordinates and SmoothingLengths read back to rounding (not
+//! bitwise); everything else reads back bitwise.
+//!
+//! Read: the same layout, our files of older versions (SmoothingLength as
+//! the support radius, `Convention` "support radius", no Shift), and
+//! SWIFT's and GADGET's snapshots and initial conditions: 1D, 2D or 3D
+//! (from `Dimension`, the Coordinates shape N x dim, or BoxSize), f32 or
+//! f64, singular or plural dataset names, SmoothingLength, Density and
 //! Pressure optional, Masses optional when `MassTable[0]` is set. Every
 //! error names the file, the dataset or attribute and, for values, the
 //! particle.
@@ -20,44 +46,44 @@
 use std::fmt;
 use std::io;
 use std::path::{Path, PathBuf};
-use std::str::FromStr;
 
 use h5::types::{FixedAscii, FixedUnicode, TypeDescriptor, VarLenAscii, VarLenUnicode};
 use hdf5_metno as h5;
 
 use crate::atomic;
-use crate::snapshot::{Field, Snapshot, SnapshotError, DEFAULT_GAMMA};
+use crate::snapshot::{
+    kernel_from_swift_name, swift_kernel_gamma, swift_kernel_name, Field, Snapshot, SnapshotError,
+    Units, DEFAULT_GAMMA,
+};
 
 pub use crate::snapshot::SWIFT_CUBIC_GAMMA;
 
-/// Text of the `HydroScheme` attribute "Kernel function", as SWIFT spells
-/// the M4 cubic spline.
-pub const KERNEL_NAME: &str = "Cubic spline (M4)";
-
-/// Value of the `Convention` attribute of our SmoothingLength dataset; a
-/// file carrying it is read with the support-radius meaning.
+/// Value of the `Convention` attribute of the SmoothingLength dataset in
+/// files of older simd-sph versions; a file carrying it is read with the
+/// support-radius meaning.
 pub const SUPPORT_RADIUS: &str = "support radius";
 
-const SUPPORT_TEXT: &str = "SmoothingLength is the kernel support radius H of the M4 cubic \
-spline: W(r, H) = 0 for r >= H. This is GADGET-2's convention (factor 1). SWIFT's \
-smoothing length is H / kernel_gamma, kernel_gamma = 1.732051 (1D), 1.778002 (2D), \
-1.825742 (3D), see 'Kernel gamma (SWIFT H/h)'. Monaghan's h (support 2h) is H / 2.";
+/// Value of the `Convention` attribute of SmoothingLengths in the files
+/// this module writes.
+pub const SWIFT_H: &str = "SWIFT h = support radius / HydroScheme/Kernel gamma";
 
-const UNITS_TEXT: &str = "simd-sph has no units of its own: all quantities are in the \
-units of the caller's initial conditions, so every unit here is written as 1.0.";
+const SUPPORT_TEXT: &str = "SmoothingLengths holds SWIFT's h: the kernel support radius \
+H (W(r, H) = 0 for r >= H) divided by 'Kernel gamma', as in SWIFT's own snapshots. \
+simd-sph works with H itself (GADGET-2's convention); Monaghan's h (support 2h) is H / 2.";
 
 /// What the values in a file's SmoothingLength dataset mean.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum HConvention {
-    /// Our marker attribute, else SWIFT's if the file has SWIFT's
-    /// `HydroScheme` "Kernel function" (cubic spline only), else the
-    /// support radius as in GADGET.
+    /// What the file says: our `Convention` attribute, else SWIFT's
+    /// `HydroScheme` (its "Kernel gamma", or the gamma of its "Kernel
+    /// function"), else the support radius as in GADGET.
     #[default]
     Auto,
-    /// Kernel support radius (GADGET, simd-sph).
+    /// Kernel support radius (GADGET, simd-sph's own files before 0.2).
     SupportRadius,
-    /// SWIFT's h = H / kernel_gamma of the cubic spline.
-    SwiftCubic,
+    /// SWIFT's h = H / kernel_gamma: the file's `HydroScheme/Kernel
+    /// gamma` (or its "Kernel function"'s), else the cubic spline's.
+    Swift,
 }
 
 #[derive(Debug)]
@@ -211,45 +237,32 @@ impl Ctx<'_> {
 
 const GAS: &str = "PartType0";
 
-fn dataset_name(field: Field) -> &'static str {
+/// The dataset names a field is read from, SWIFT's (and ours) first,
+/// then the singular of GADGET, SWIFT's initial conditions and our
+/// files before 0.2.
+fn dataset_names(field: Field) -> &'static [&'static str] {
     match field {
-        Field::Id => "ParticleIDs",
-        Field::Pos(_) => "Coordinates",
-        Field::Vel(_) => "Velocities",
-        Field::Mass => "Masses",
-        Field::U => "InternalEnergy",
-        Field::H => "SmoothingLength",
-        Field::Rho => "Density",
-        Field::P => "Pressure",
+        Field::Id => &["ParticleIDs"],
+        Field::Pos(_) => &["Coordinates"],
+        Field::Vel(_) => &["Velocities"],
+        Field::Mass => &["Masses"],
+        Field::U => &["InternalEnergies", "InternalEnergy"],
+        Field::H => &["SmoothingLengths", "SmoothingLength"],
+        Field::Rho => &["Densities", "Density"],
+        Field::P => &["Pressures", "Pressure"],
     }
 }
 
 // ---------------------------------------------------------------- writing
 
-fn attr_f64(loc: &h5::Location, name: &str, v: &[f64], cx: &Ctx) -> Result<(), Hdf5Error> {
-    let a = loc
-        .new_attr::<f64>()
-        .shape(v.len())
-        .create(name)
-        .map_err(cx.lib(name))?;
-    a.write_raw(v).map_err(cx.lib(name))
-}
+/// Number of particle types SWIFT writes in its per-type header arrays
+/// (`swift_type_count`: gas, dark matter, background dark matter, sinks,
+/// stars, black holes, neutrinos).
+const SWIFT_TYPE_COUNT: usize = 7;
 
-fn attr_scalar<T: h5::H5Type>(
-    loc: &h5::Location,
-    name: &str,
-    v: T,
-    cx: &Ctx,
-) -> Result<(), Hdf5Error> {
-    let a = loc
-        .new_attr::<T>()
-        .shape(())
-        .create(name)
-        .map_err(cx.lib(name))?;
-    a.write_scalar(&v).map_err(cx.lib(name))
-}
-
-fn attr_array<T: h5::H5Type>(
+/// A numeric attribute as SWIFT writes every number: a one-dimensional
+/// array (one element for single values), never an HDF5 scalar.
+fn attr_num<T: h5::H5Type>(
     loc: &h5::Location,
     name: &str,
     v: &[T],
@@ -263,9 +276,143 @@ fn attr_array<T: h5::H5Type>(
     a.write_raw(v).map_err(cx.lib(name))
 }
 
-fn attr_str(loc: &h5::Location, name: &str, v: &str, cx: &Ctx) -> Result<(), Hdf5Error> {
-    let s = VarLenUnicode::from_str(v).map_err(|e| cx.header(name, e.to_string()))?;
-    attr_scalar(loc, name, s, cx)
+/// A text attribute as SWIFT writes it: a scalar fixed-length ASCII
+/// string of exactly the text's length (h5py gives `bytes`, which
+/// swiftsimio decodes).
+fn attr_text(loc: &h5::Location, name: &str, v: &str, cx: &Ctx) -> Result<(), Hdf5Error> {
+    let text = FixedAscii::<1024>::from_ascii(v).map_err(|e| cx.header(name, e.to_string()))?;
+    let a = loc
+        .new_attr_builder()
+        .empty_as(TypeDescriptor::FixedAscii(v.len().max(1)))
+        .shape(())
+        .create(name)
+        .map_err(cx.lib(name))?;
+    a.as_writer()
+        .conversion(h5::Conversion::Soft)
+        .write_scalar(&text)
+        .map_err(cx.lib(name))
+}
+
+/// What a per-particle dataset measures, for SWIFT's unit attributes:
+/// the exponents of mass, length and time, and of the scale factor a
+/// (comoving to physical; 1 here, as the run is not cosmological).
+struct Quantity {
+    mass: f64,
+    length: f64,
+    time: f64,
+    a: f64,
+    description: &'static str,
+}
+
+/// The quantities of the gas datasets of a `dim`-dimensional run with
+/// adiabatic index `gamma`. Density is mass per dim-volume (SWIFT writes
+/// L^-3 whatever its dimension; the true exponent lets swiftsimio's units
+/// be right); the a-exponents are SWIFT's for its Minimal SPH, with the
+/// dimension in place of its 3.
+fn quantity(name: &str, dim: usize, gamma: f64) -> Quantity {
+    let d = dim as f64;
+    let q = |mass, length, time, a, description| Quantity {
+        mass,
+        length,
+        time,
+        a,
+        description,
+    };
+    match name {
+        "Coordinates" => q(0.0, 1.0, 0.0, 1.0, "Co-moving positions of the particles"),
+        "Velocities" => q(0.0, 1.0, -1.0, 0.0, "Peculiar velocities of the particles"),
+        "Masses" => q(1.0, 0.0, 0.0, 0.0, "Masses of the particles"),
+        "SmoothingLengths" => q(
+            0.0,
+            1.0,
+            0.0,
+            1.0,
+            "Co-moving smoothing lengths (SWIFT's h: kernel support radius / \
+             HydroScheme/Kernel gamma) of the particles",
+        ),
+        "InternalEnergies" => q(
+            0.0,
+            2.0,
+            -2.0,
+            -d * (gamma - 1.0),
+            "Co-moving thermal energies per unit mass of the particles",
+        ),
+        "Densities" => q(
+            1.0,
+            -d,
+            0.0,
+            -d,
+            "Co-moving mass densities of the particles",
+        ),
+        "Pressures" => q(
+            1.0,
+            2.0 - d,
+            -2.0,
+            -d * gamma,
+            "Co-moving pressures of the particles",
+        ),
+        _ => q(0.0, 0.0, 0.0, 0.0, "Unique IDs of the particles"),
+    }
+}
+
+/// SWIFT's unit attributes of one dataset (`src/single_io.c`,
+/// `write_array_single`).
+fn write_unit_attrs(
+    ds: &h5::Dataset,
+    q: &Quantity,
+    units: &Units,
+    cx: &Ctx,
+) -> Result<(), Hdf5Error> {
+    for (name, e) in [
+        ("U_M exponent", q.mass),
+        ("U_L exponent", q.length),
+        ("U_t exponent", q.time),
+        ("U_I exponent", 0.0),
+        ("U_T exponent", 0.0),
+        ("h-scale exponent", 0.0),
+        ("a-scale exponent", q.a),
+    ] {
+        attr_num(ds, name, &[e as f32], cx)?;
+    }
+    let factor =
+        units.mass_cgs.powf(q.mass) * units.length_cgs.powf(q.length) * units.time_cgs.powf(q.time);
+    attr_num(
+        ds,
+        "Conversion factor to CGS (not including cosmological corrections)",
+        &[factor],
+        cx,
+    )?;
+    // a = 1: physical and comoving agree.
+    attr_num(
+        ds,
+        "Conversion factor to physical CGS (including cosmological corrections)",
+        &[factor],
+        cx,
+    )?;
+    attr_text(
+        ds,
+        "Expression for physical CGS units",
+        &cgs_expression(factor, q),
+        cx,
+    )?;
+    attr_text(ds, "Lossy compression filter", "None", cx)?;
+    attr_num(ds, "Value stored as physical", &[0u8], cx)?;
+    attr_num(ds, "Property can be converted to comoving", &[1u8], cx)?;
+    attr_text(ds, "Description", q.description, cx)
+}
+
+/// "factor [ g^m cm^l s^t ]", the cgs value of one unit of a quantity.
+fn cgs_expression(factor: f64, q: &Quantity) -> String {
+    let mut s = format!("{factor:e} [");
+    for (unit, e) in [("g", q.mass), ("cm", q.length), ("s", q.time)] {
+        if e == 1.0 {
+            s.push_str(&format!(" {unit}"));
+        } else if e != 0.0 {
+            s.push_str(&format!(" {unit}^{e}"));
+        }
+    }
+    s.push_str(" ]");
+    s
 }
 
 fn write_f64(
@@ -273,7 +420,7 @@ fn write_f64(
     name: &str,
     shape: &[usize],
     data: &[f64],
-    description: &str,
+    snap: &Snapshot,
     cx: &Ctx,
 ) -> Result<h5::Dataset, Hdf5Error> {
     let object = format!("{GAS}/{name}");
@@ -285,7 +432,7 @@ fn write_f64(
     if !data.is_empty() {
         ds.write_raw(data).map_err(cx.lib(&object))?;
     }
-    attr_str(&ds, "Description", description, cx)?;
+    write_unit_attrs(&ds, &quantity(name, snap.dim, snap.gamma), &snap.units, cx)?;
     Ok(ds)
 }
 
@@ -301,9 +448,90 @@ fn rows3(v: &[Vec<f64>; 3], n: usize, dim: usize) -> Vec<f64> {
     out
 }
 
-/// Writes `snap` in the SWIFT/GADGET layout (f64 throughout, u64 ids).
-/// Only the shape is checked, so a NaN state can be dumped; an existing
-/// file is replaced only once the new one is complete and closed.
+/// The box that SWIFT's tools see, per axis: its length and the shift
+/// that puts the particles in [0, length).
+///
+/// * An axis with a box length L: shift L/2 when every particle lies in
+///   [-L/2, L/2) (our centred problems), 0 when they lie in [0, L);
+///   otherwise, on a periodic axis, 0 with the positions wrapped into
+///   [0, L) (the same points of the periodic box).
+/// * An open axis (no box, or particles outside it): a box around the
+///   particles with a margin of the largest support radius, so that every
+///   kernel lies in it.
+/// * Axes beyond the dimension: the largest length of the others (SWIFT's
+///   2D examples use a cube; swiftsimio wraps by every BoxSize entry).
+struct FileBox {
+    length: [f64; 3],
+    shift: [f64; 3],
+    wrap: [bool; 3],
+}
+
+fn file_box(snap: &Snapshot) -> FileBox {
+    let dim = snap.dim;
+    let mut b = FileBox {
+        length: [0.0; 3],
+        shift: [0.0; 3],
+        wrap: [false; 3],
+    };
+    let margin = snap
+        .h
+        .as_ref()
+        .map_or(0.0, |h| h.iter().copied().fold(0.0, f64::max));
+    for k in 0..dim {
+        let x = &snap.pos[k];
+        let l = snap.box_size[k];
+        let inside = |lo: f64| x.iter().all(|&v| v >= lo && v < lo + l);
+        if l > 0.0 && inside(-0.5 * l) && !inside(0.0) {
+            b.length[k] = l;
+            b.shift[k] = 0.5 * l;
+        } else if l > 0.0 && (inside(0.0) || snap.periodic[k]) {
+            b.length[k] = l;
+            b.wrap[k] = !inside(0.0);
+        } else {
+            let lo = x.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let extent = hi - lo + 2.0 * margin;
+            if lo.is_finite() && hi.is_finite() && extent > 0.0 {
+                b.length[k] = extent;
+                b.shift[k] = margin - lo;
+            } else {
+                b.length[k] = 1.0;
+            }
+        }
+    }
+    let widest = b.length[..dim].iter().copied().fold(0.0, f64::max);
+    for k in dim..3 {
+        b.length[k] = if widest > 0.0 { widest } else { 1.0 };
+    }
+    b
+}
+
+/// Coordinates in the file's frame: shifted, wrapped on periodic axes
+/// whose particles were not in the box, and kept below the box length
+/// where the shift rounds up to it.
+fn file_coordinates(snap: &Snapshot, b: &FileBox) -> Vec<f64> {
+    let n = snap.len();
+    let mut out = rows3(&snap.pos, n, snap.dim);
+    for k in 0..snap.dim {
+        let (l, s) = (b.length[k], b.shift[k]);
+        for i in 0..n {
+            let v = &mut out[3 * i + k];
+            *v += s;
+            if b.wrap[k] {
+                *v = v.rem_euclid(l);
+            }
+            if *v >= l && *v - l < l * f64::EPSILON * 4.0 {
+                *v = l * (1.0 - f64::EPSILON);
+            }
+        }
+    }
+    out
+}
+
+/// Writes `snap` as SWIFT writes a snapshot (f64 throughout, u64 ids; see
+/// the module documentation). Only the shape is checked, so a NaN state
+/// can be dumped; an existing file is replaced only once the new one is
+/// complete and closed.
 pub fn write_snapshot(path: &Path, snap: &Snapshot) -> Result<(), Hdf5Error> {
     let cx = Ctx { path };
     snap.check_shape()
@@ -322,70 +550,130 @@ pub fn write_snapshot(path: &Path, snap: &Snapshot) -> Result<(), Hdf5Error> {
 fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5Error> {
     let n = snap.len();
     let dim = snap.dim;
+    let fbox = file_box(snap);
+    let per_type = |gas: u64| {
+        let mut v = [0u64; SWIFT_TYPE_COUNT];
+        v[0] = gas;
+        v
+    };
 
     let header = file.create_group("Header").map_err(cx.lib("Header"))?;
-    let low = (n as u64 & 0xffff_ffff) as u32;
-    let high = (n as u64 >> 32) as u32;
-    let count = [low, 0, 0, 0, 0, 0];
-    let mut box_size = [0.0; 3];
-    box_size[..dim].copy_from_slice(&snap.box_size[..dim]);
-    attr_f64(&header, "BoxSize", &box_size, cx)?;
-    attr_scalar(&header, "Time", snap.time, cx)?;
-    // GADGET's NumPart_ThisFile is 32-bit; more particles in one file
-    // would not fit its readers anyway, so it holds the low word too.
-    attr_array(&header, "NumPart_ThisFile", &count, cx)?;
-    attr_array(&header, "NumPart_Total", &count, cx)?;
-    attr_array(
+    attr_num(&header, "BoxSize", &fbox.length, cx)?;
+    attr_num(&header, "Time", &[snap.time], cx)?;
+    attr_num(&header, "Dimension", &[dim as i32], cx)?;
+    attr_num(&header, "Redshift", &[0.0f64], cx)?;
+    attr_num(&header, "Scale-factor", &[1.0f64], cx)?;
+    attr_num(&header, "Shift", &fbox.shift, cx)?;
+    attr_text(&header, "Code", "simd-sph", cx)?;
+    attr_text(&header, "RunName", "simd-sph", cx)?;
+    let this_file = per_type(n as u64).map(|c| c as i64);
+    attr_num(&header, "NumPart_ThisFile", &this_file, cx)?;
+    attr_num(
         &header,
-        "NumPart_Total_HighWord",
-        &[high, 0, 0, 0, 0, 0],
+        "NumPart_Total",
+        &per_type(n as u64 & 0xffff_ffff).map(|c| c as u32),
         cx,
     )?;
-    attr_f64(&header, "MassTable", &[0.0; 6], cx)?;
-    attr_scalar(&header, "NumFilesPerSnapshot", 1i32, cx)?;
-    attr_scalar(&header, "Dimension", dim as i32, cx)?;
-    attr_array(&header, "Flag_Entropy_ICs", &[0i32; 6], cx)?;
-    attr_scalar(&header, "Flag_DoublePrecision", 1i32, cx)?;
-    attr_scalar(&header, "Step", snap.step, cx)?;
-    let periodic = snap.periodic.map(i32::from);
-    attr_array(&header, "Periodic", &periodic, cx)?;
-    attr_str(&header, "Code", "simd-sph", cx)?;
+    attr_num(
+        &header,
+        "NumPart_Total_HighWord",
+        &per_type(n as u64 >> 32).map(|c| c as u32),
+        cx,
+    )?;
+    attr_num(&header, "TotalNumberOfParticles", &this_file, cx)?;
+    attr_num(&header, "MassTable", &[0.0f64; SWIFT_TYPE_COUNT], cx)?;
+    attr_num(&header, "Flag_Entropy_ICs", &[0u32; SWIFT_TYPE_COUNT], cx)?;
+    attr_num(&header, "NumFilesPerSnapshot", &[1i32], cx)?;
+    attr_num(&header, "ThisFile", &[0i32], cx)?;
+    attr_num(&header, "CanHaveTypes", &per_type(1).map(|c| c as i32), cx)?;
+    attr_text(&header, "OutputType", "FullVolume", cx)?;
+    attr_text(&header, "SelectOutput", "Default", cx)?;
+    attr_num(&header, "Flag_DoublePrecision", &[1i32], cx)?;
+    attr_num(&header, "Step", &[snap.step], cx)?;
+    attr_num(&header, "Periodic", &snap.periodic.map(i32::from), cx)?;
+
+    for group in ["Units", "InternalCodeUnits"] {
+        // Snapshot and internal units are the same: the numbers are
+        // written as the run holds them.
+        let g = file.create_group(group).map_err(cx.lib(group))?;
+        let u = &snap.units;
+        for (name, v) in [
+            ("Unit mass in cgs (U_M)", u.mass_cgs),
+            ("Unit length in cgs (U_L)", u.length_cgs),
+            ("Unit time in cgs (U_t)", u.time_cgs),
+            ("Unit current in cgs (U_I)", 1.0),
+            ("Unit temperature in cgs (U_T)", 1.0),
+        ] {
+            attr_num(&g, name, &[v], cx)?;
+        }
+    }
+
+    let cosmology = file
+        .create_group("Cosmology")
+        .map_err(cx.lib("Cosmology"))?;
+    attr_num(&cosmology, "Cosmological run", &[0i32], cx)?;
+    attr_num(&cosmology, "Redshift", &[0.0f64], cx)?;
+    attr_num(&cosmology, "Scale-factor", &[1.0f64], cx)?;
+
+    let code = file.create_group("Code").map_err(cx.lib("Code"))?;
+    attr_text(&code, "Code", "simd-sph", cx)?;
+    attr_text(&code, "Code Version", env!("CARGO_PKG_VERSION"), cx)?;
+    // swiftsimio's `metadata.code_info` prints these three.
+    for name in ["Git Branch", "Git Revision", "Git Date"] {
+        attr_text(&code, name, "not recorded", cx)?;
+    }
+
+    let policy = file.create_group("Policy").map_err(cx.lib("Policy"))?;
+    for (name, on) in [
+        ("hydro", 1i32),
+        ("self gravity", 0),
+        ("cosmological integration", 0),
+    ] {
+        attr_num(&policy, name, &[on], cx)?;
+    }
+
+    // SWIFT writes its parameter file here, every value as text; the one
+    // that says what the box is.
+    let params = file
+        .create_group("Parameters")
+        .map_err(cx.lib("Parameters"))?;
+    let all_periodic = snap.periodic[..dim].iter().all(|&p| p);
+    attr_text(
+        &params,
+        "InitialConditions:periodic",
+        if all_periodic { "1" } else { "0" },
+        cx,
+    )?;
 
     let hydro = file
         .create_group("HydroScheme")
         .map_err(cx.lib("HydroScheme"))?;
-    attr_str(&hydro, "Kernel function", KERNEL_NAME, cx)?;
-    attr_str(&hydro, "Kernel support", SUPPORT_TEXT, cx)?;
-    attr_scalar(
+    attr_text(
         &hydro,
-        "Kernel gamma (SWIFT H/h)",
-        SWIFT_CUBIC_GAMMA[dim - 1],
+        "Kernel function",
+        swift_kernel_name(snap.kernel),
         cx,
     )?;
-    attr_scalar(&hydro, "Adiabatic index", snap.gamma, cx)?;
-    attr_scalar(&hydro, "Dimension", dim as i32, cx)?;
-    attr_str(&hydro, "Scheme", "simd-sph SPH", cx)?;
-
-    let units = file.create_group("Units").map_err(cx.lib("Units"))?;
-    for name in [
-        "Unit mass in cgs (U_M)",
-        "Unit length in cgs (U_L)",
-        "Unit time in cgs (U_t)",
-        "Unit current in cgs (U_I)",
-        "Unit temperature in cgs (U_T)",
-    ] {
-        attr_scalar(&units, name, 1.0f64, cx)?;
-    }
-    attr_str(&units, "Note", UNITS_TEXT, cx)?;
+    attr_num(
+        &hydro,
+        "Kernel gamma",
+        &[swift_kernel_gamma(snap.kernel, dim)],
+        cx,
+    )?;
+    attr_text(&hydro, "Kernel support", SUPPORT_TEXT, cx)?;
+    attr_num(&hydro, "Adiabatic index", &[snap.gamma], cx)?;
+    attr_num(&hydro, "Dimension", &[dim as i32], cx)?;
+    attr_text(&hydro, "Scheme", "simd-sph SPH", cx)?;
 
     let gas = file.create_group(GAS).map_err(cx.lib(GAS))?;
-    let zeros = "components beyond Header/Dimension are 0";
+    attr_num(&gas, "NumberOfParticles", &[n as i64], cx)?;
+    attr_num(&gas, "TotalNumberOfParticles", &[n as i64], cx)?;
     write_f64(
         &gas,
         "Coordinates",
         &[n, 3],
-        &rows3(&snap.pos, n, dim),
-        &format!("Positions; {zeros}"),
+        &file_coordinates(snap, &fbox),
+        snap,
         cx,
     )?;
     write_f64(
@@ -393,34 +681,22 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
         "Velocities",
         &[n, 3],
         &rows3(&snap.vel, n, dim),
-        &format!("Velocities; {zeros}"),
+        snap,
         cx,
     )?;
-    write_f64(&gas, "Masses", &[n], &snap.mass, "Particle masses", cx)?;
-    write_f64(
-        &gas,
-        "InternalEnergy",
-        &[n],
-        &snap.u,
-        "Specific internal energy (not entropy: Header/Flag_Entropy_ICs is 0)",
-        cx,
-    )?;
+    write_f64(&gas, "Masses", &[n], &snap.mass, snap, cx)?;
+    write_f64(&gas, "InternalEnergies", &[n], &snap.u, snap, cx)?;
     if let Some(h) = &snap.h {
-        let ds = write_f64(
-            &gas,
-            "SmoothingLength",
-            &[n],
-            h,
-            "Kernel support radius H (W = 0 for r >= H), see HydroScheme/Kernel support",
-            cx,
-        )?;
-        attr_str(&ds, "Convention", SUPPORT_RADIUS, cx)?;
+        let g = swift_kernel_gamma(snap.kernel, dim);
+        let swift_h: Vec<f64> = h.iter().map(|&x| x / g).collect();
+        let ds = write_f64(&gas, "SmoothingLengths", &[n], &swift_h, snap, cx)?;
+        attr_text(&ds, "Convention", SWIFT_H, cx)?;
     }
     if let Some(rho) = &snap.rho {
-        write_f64(&gas, "Density", &[n], rho, "SPH density", cx)?;
+        write_f64(&gas, "Densities", &[n], rho, snap, cx)?;
     }
     if let Some(p) = &snap.p {
-        write_f64(&gas, "Pressure", &[n], p, "Pressure", cx)?;
+        write_f64(&gas, "Pressures", &[n], p, snap, cx)?;
     }
     let ids = gas
         .new_dataset::<u64>()
@@ -431,7 +707,12 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
         ids.write_raw(&snap.id)
             .map_err(cx.lib("PartType0/ParticleIDs"))?;
     }
-    attr_str(&ids, "Description", "Unique particle identifiers", cx)?;
+    write_unit_attrs(
+        &ids,
+        &quantity("ParticleIDs", dim, snap.gamma),
+        &snap.units,
+        cx,
+    )?;
     Ok(())
 }
 
@@ -851,6 +1132,13 @@ pub fn read_snapshot_with(path: &Path, convention: HConvention) -> Result<Snapsh
             for (flag, &v) in snap.periodic.iter_mut().zip(&p).take(dim) {
                 *flag = v != 0.0;
             }
+            // Ours: BoxSize of an open axis is only the box SWIFT's tools
+            // are shown around the particles.
+            for k in 0..dim {
+                if !snap.periodic[k] {
+                    snap.box_size[k] = 0.0;
+                }
+            }
         }
         Some(p) => {
             return Err(cx.err(Hdf5ErrorKind::Shape {
@@ -859,10 +1147,22 @@ pub fn read_snapshot_with(path: &Path, convention: HConvention) -> Result<Snapsh
                 expected: "3 values".into(),
             }))
         }
-        // GADGET and SWIFT files do not say; a box length means periodic.
+        // GADGET and SWIFT files do not say per axis; SWIFT's snapshots
+        // carry the run's parameter, else a box length means periodic.
         None => {
+            let stated = match file.link_exists("Parameters") {
+                true => {
+                    let params = file.group("Parameters").map_err(cx.lib("Parameters"))?;
+                    read_attr_str(&params, "InitialConditions:periodic", cx)?
+                }
+                false => None,
+            };
+            let open = stated.is_some_and(|v| v.trim() == "0");
             for k in 0..dim {
-                snap.periodic[k] = snap.box_size[k] > 0.0;
+                snap.periodic[k] = snap.box_size[k] > 0.0 && !open;
+                if open {
+                    snap.box_size[k] = 0.0;
+                }
             }
         }
     }
@@ -898,6 +1198,23 @@ pub fn read_snapshot_with(path: &Path, convention: HConvention) -> Result<Snapsh
     .unwrap_or(DEFAULT_GAMMA);
 
     snap.pos = read_vector_dataset(&gas, "Coordinates", dim, n, cx)?;
+    // Our files hold Coordinates + Header/Shift; SWIFT's own are read in
+    // their box frame as they are.
+    if read_attr_str(&header, "Code", cx)?.as_deref() == Some("simd-sph") {
+        if let Some(shift) = read_attr_f64(&header, "Shift", cx)? {
+            for (k, &s) in shift.iter().enumerate().take(dim) {
+                if s != 0.0 {
+                    snap.pos[k].iter_mut().for_each(|x| *x -= s);
+                }
+            }
+        }
+    }
+    snap.units = read_units(&file, cx)?;
+    if let Some(g) = &hydro {
+        if let Some(name) = read_attr_str(g, "Kernel function", cx)? {
+            snap.kernel = kernel_from_swift_name(&name).unwrap_or_default();
+        }
+    }
     if !gas.link_exists("Velocities") {
         return Err(cx.err(Hdf5ErrorKind::MissingDataset {
             dataset: format!("{GAS}/Velocities"),
@@ -922,16 +1239,15 @@ pub fn read_snapshot_with(path: &Path, convention: HConvention) -> Result<Snapsh
             }
         }
     };
-    snap.u = read_scalar_dataset(&gas, &["InternalEnergy", "InternalEnergies"], n, cx)?
-        .ok_or_else(|| {
-            cx.err(Hdf5ErrorKind::MissingDataset {
-                dataset: format!("{GAS}/InternalEnergy"),
-                note: " (nor InternalEnergies)",
-            })
-        })?;
-    snap.rho = read_scalar_dataset(&gas, &["Density", "Densities"], n, cx)?;
-    snap.p = read_scalar_dataset(&gas, &["Pressure", "Pressures"], n, cx)?;
-    snap.h = read_scalar_dataset(&gas, &["SmoothingLength", "SmoothingLengths"], n, cx)?;
+    snap.u = read_scalar_dataset(&gas, dataset_names(Field::U), n, cx)?.ok_or_else(|| {
+        cx.err(Hdf5ErrorKind::MissingDataset {
+            dataset: format!("{GAS}/InternalEnergies"),
+            note: " (nor InternalEnergy)",
+        })
+    })?;
+    snap.rho = read_scalar_dataset(&gas, dataset_names(Field::Rho), n, cx)?;
+    snap.p = read_scalar_dataset(&gas, dataset_names(Field::P), n, cx)?;
+    snap.h = read_scalar_dataset(&gas, dataset_names(Field::H), n, cx)?;
     if let Some(h) = &mut snap.h {
         let factor = h_factor(&gas, hydro.as_ref(), dim, convention, cx)?;
         if factor != 1.0 {
@@ -949,7 +1265,14 @@ pub fn read_snapshot_with(path: &Path, convention: HConvention) -> Result<Snapsh
         } => {
             let dataset = match field {
                 Field::Mass if !gas.link_exists("Masses") => "Header/MassTable[0]".to_string(),
-                _ => format!("{GAS}/{}", dataset_name(field)),
+                _ => {
+                    let names = dataset_names(field);
+                    let name = names
+                        .iter()
+                        .find(|n| gas.link_exists(n))
+                        .unwrap_or(&names[0]);
+                    format!("{GAS}/{name}")
+                }
             };
             let component = match field {
                 Field::Pos(k) | Field::Vel(k) => Some(k),
@@ -976,10 +1299,38 @@ pub fn read_snapshot_with(path: &Path, convention: HConvention) -> Result<Snapsh
     Ok(snap)
 }
 
+/// The unit system of the file's `Units` group (SWIFT's snapshot units);
+/// cgs when there is none, as in SWIFT's reader.
+fn read_units(file: &h5::File, cx: &Ctx) -> Result<Units, Hdf5Error> {
+    let mut units = Units::default();
+    if !file.link_exists("Units") {
+        return Ok(units);
+    }
+    let g = file.group("Units").map_err(cx.lib("Units"))?;
+    for (name, slot) in [
+        ("Unit length in cgs (U_L)", &mut units.length_cgs),
+        ("Unit mass in cgs (U_M)", &mut units.mass_cgs),
+        ("Unit time in cgs (U_t)", &mut units.time_cgs),
+    ] {
+        if let Some(v) = read_attr_f64(&g, name, cx)? {
+            match v[..] {
+                [x] if x.is_finite() && x > 0.0 => *slot = x,
+                _ => {
+                    return Err(cx.header(
+                        &format!("Units/{name}"),
+                        format!("{v:?} is not one positive number"),
+                    ))
+                }
+            }
+        }
+    }
+    Ok(units)
+}
+
 /// What the file itself says its SmoothingLength means: our `Convention`
-/// attribute (support radius) or SWIFT's `HydroScheme` "Kernel function"
-/// (SWIFT's h); None when it says nothing, as SWIFT's makeIC files, so
-/// that the caller can choose (`--h-convention`).
+/// attribute, else SWIFT's `HydroScheme` group (its "Kernel gamma" or
+/// "Kernel function": SWIFT's h); None when it says nothing, as SWIFT's
+/// makeIC files, so that the caller can choose (`--h-convention`).
 pub fn stated_h_convention(path: &Path) -> Result<Option<HConvention>, Hdf5Error> {
     let cx = &Ctx { path };
     let file = h5::File::open(path).map_err(cx.lib("/"))?;
@@ -987,19 +1338,58 @@ pub fn stated_h_convention(path: &Path) -> Result<Option<HConvention>, Hdf5Error
         return Err(cx.err(Hdf5ErrorKind::MissingGroup(GAS.into())));
     }
     let gas = file.group(GAS).map_err(cx.lib(GAS))?;
-    if let Some((name, ds)) = find_dataset(&gas, &["SmoothingLength", "SmoothingLengths"]) {
+    if let Some((name, ds)) = find_dataset(&gas, dataset_names(Field::H)) {
         let ds = ds.map_err(cx.lib(&name))?;
-        if read_attr_str(&ds, "Convention", cx)?.as_deref() == Some(SUPPORT_RADIUS) {
-            return Ok(Some(HConvention::SupportRadius));
+        match read_attr_str(&ds, "Convention", cx)?.as_deref() {
+            Some(SUPPORT_RADIUS) => return Ok(Some(HConvention::SupportRadius)),
+            Some(SWIFT_H) => return Ok(Some(HConvention::Swift)),
+            _ => {}
         }
     }
     if file.link_exists("HydroScheme") {
         let hydro = file.group("HydroScheme").map_err(cx.lib("HydroScheme"))?;
-        if read_attr_str(&hydro, "Kernel function", cx)?.is_some() {
-            return Ok(Some(HConvention::SwiftCubic));
+        if read_attr_f64(&hydro, "Kernel gamma", cx)?.is_some()
+            || read_attr_str(&hydro, "Kernel function", cx)?.is_some()
+        {
+            return Ok(Some(HConvention::Swift));
         }
     }
     Ok(None)
+}
+
+/// SWIFT's kernel_gamma = H / h stated by a file's `HydroScheme`: its
+/// "Kernel gamma", else the gamma of its "Kernel function"; None when it
+/// states neither.
+fn stated_kernel_gamma(
+    hydro: Option<&h5::Group>,
+    dim: usize,
+    cx: &Ctx,
+) -> Result<Option<f64>, Hdf5Error> {
+    let Some(g) = hydro else {
+        return Ok(None);
+    };
+    if let Some(v) = read_attr_f64(g, "Kernel gamma", cx)? {
+        return match v[..] {
+            [x] if x.is_finite() && x >= 1.0 => Ok(Some(x)),
+            _ => Err(cx.header(
+                "HydroScheme/Kernel gamma",
+                format!("{v:?} is not one number >= 1"),
+            )),
+        };
+    }
+    match read_attr_str(g, "Kernel function", cx)? {
+        None => Ok(None),
+        Some(k) => match kernel_from_swift_name(&k) {
+            Some(kernel) => Ok(Some(swift_kernel_gamma(kernel, dim))),
+            None => Err(cx.header(
+                "HydroScheme/Kernel function",
+                format!(
+                    "'{k}': a SWIFT file with a kernel simd-sph does not know and no \
+                     'Kernel gamma'; pass an explicit HConvention"
+                ),
+            )),
+        },
+    }
 }
 
 /// Factor from the file's SmoothingLength to the support radius.
@@ -1010,41 +1400,34 @@ fn h_factor(
     convention: HConvention,
     cx: &Ctx,
 ) -> Result<f64, Hdf5Error> {
-    let swift = SWIFT_CUBIC_GAMMA[dim - 1];
+    let cubic = SWIFT_CUBIC_GAMMA[dim - 1];
     match convention {
         HConvention::SupportRadius => return Ok(1.0),
-        HConvention::SwiftCubic => return Ok(swift),
+        HConvention::Swift => {
+            return Ok(stated_kernel_gamma(hydro, dim, cx)
+                .ok()
+                .flatten()
+                .unwrap_or(cubic))
+        }
         HConvention::Auto => {}
     }
-    let Some((name, ds)) = find_dataset(gas, &["SmoothingLength", "SmoothingLengths"]) else {
+    let Some((name, ds)) = find_dataset(gas, dataset_names(Field::H)) else {
         return Ok(1.0);
     };
     let ds = ds.map_err(cx.lib(&name))?;
     if read_attr_str(&ds, "Convention", cx)?.as_deref() == Some(SUPPORT_RADIUS) {
         return Ok(1.0);
     }
-    let kernel = match hydro {
-        Some(g) => read_attr_str(g, "Kernel function", cx)?,
-        None => None,
-    };
-    match kernel {
-        None => Ok(1.0),
-        Some(k) if k.to_ascii_lowercase().starts_with("cubic spline") => Ok(swift),
-        Some(k) => Err(cx.header(
-            "HydroScheme/Kernel function",
-            format!(
-                "'{k}': a SWIFT file with another kernel than the cubic spline; \
-                 pass an explicit HConvention"
-            ),
-        )),
-    }
+    Ok(stated_kernel_gamma(hydro, dim, cx)?.unwrap_or(1.0))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::snapshot::tests::{assert_bitwise_eq, sample};
+    use simd_sph::KernelKind;
     use std::fs;
+    use std::str::FromStr;
 
     /// The HDF5 C library misbehaves when one process opens files from
     /// several threads at once (spurious "unable to lock file" and wrong
@@ -1059,8 +1442,38 @@ mod tests {
         tempfile::tempdir().unwrap()
     }
 
+    /// `back` is `s` read back: bitwise, except Coordinates (stored
+    /// shifted into [0, L)) and SmoothingLengths (stored as H / gamma),
+    /// which hold to rounding, and the box of open axes, which stays 0.
+    fn assert_reads_back(back: &Snapshot, s: &Snapshot) {
+        let mut want = s.clone();
+        for k in 0..s.dim {
+            if !s.periodic[k] {
+                want.box_size[k] = 0.0;
+            }
+        }
+        let fbox = file_box(s);
+        for k in 0..s.dim {
+            let scale = fbox.length[k] + fbox.shift[k].abs();
+            for (i, (&a, &b)) in back.pos[k].iter().zip(&s.pos[k]).enumerate() {
+                let tol = 4.0 * f64::EPSILON * scale;
+                assert!((a - b).abs() <= tol, "pos[{k}][{i}]: {a} != {b}");
+            }
+        }
+        if let (Some(a), Some(b)) = (&back.h, &s.h) {
+            for (i, (&x, &y)) in a.iter().zip(b).enumerate() {
+                let tol = 4.0 * f64::EPSILON * y.abs();
+                assert!((x - y).abs() <= tol, "h[{i}]: {x} != {y}");
+            }
+        }
+        let mut got = back.clone();
+        got.pos.clone_from(&s.pos);
+        got.h.clone_from(&s.h);
+        assert_bitwise_eq(&got, &want);
+    }
+
     #[test]
-    fn write_then_read_is_bitwise_equal() {
+    fn write_then_read_back() {
         let _serial = serial();
         let dir = tmp();
         for dim in 1..=3 {
@@ -1068,7 +1481,7 @@ mod tests {
                 let s = sample(dim, n);
                 let p = dir.path().join(format!("s{dim}_{n}.hdf5"));
                 write_snapshot(&p, &s).unwrap();
-                assert_bitwise_eq(&read_snapshot(&p).unwrap(), &s);
+                assert_reads_back(&read_snapshot(&p).unwrap(), &s);
             }
         }
         let mut s = sample(2, 5);
@@ -1077,10 +1490,230 @@ mod tests {
         s.p = None;
         let p = dir.path().join("bare.hdf5");
         write_snapshot(&p, &s).unwrap();
-        assert_bitwise_eq(&read_snapshot(&p).unwrap(), &s);
+        assert_reads_back(&read_snapshot(&p).unwrap(), &s);
         // Only the target remains, no temporary files.
         let names: Vec<_> = fs::read_dir(dir.path()).unwrap().collect();
         assert_eq!(names.len(), 10);
+    }
+
+    fn header_f64(p: &Path, group: &str, name: &str) -> Vec<f64> {
+        let f = h5::File::open(p).unwrap();
+        f.group(group)
+            .unwrap()
+            .attr(name)
+            .unwrap()
+            .read_raw()
+            .unwrap()
+    }
+
+    fn gas_f64(p: &Path, name: &str) -> Vec<f64> {
+        let f = h5::File::open(p).unwrap();
+        f.dataset(&format!("PartType0/{name}"))
+            .unwrap()
+            .read_raw()
+            .unwrap()
+    }
+
+    #[test]
+    fn centred_and_open_axes_are_shifted_into_the_box() {
+        let _serial = serial();
+        let dir = tmp();
+        // Axis 0 periodic in [-L/2, L/2), axis 1 open (no box), axis 2
+        // periodic but particles a box away (wrapped).
+        let mut s = sample(3, 40);
+        s.box_size = [2.0, 0.0, 1.0];
+        s.periodic = [true, false, true];
+        for i in 0..40 {
+            s.pos[0][i] = -1.0 + 2.0 * i as f64 / 40.0;
+            s.pos[1][i] = 5.0 + 0.01 * i as f64;
+            s.pos[2][i] = 3.0 + 0.5 * (i % 2) as f64;
+        }
+        let p = dir.path().join("shift.hdf5");
+        write_snapshot(&p, &s).unwrap();
+        let hmax = s.h.as_ref().unwrap().iter().copied().fold(0.0, f64::max);
+        let shift = header_f64(&p, "Header", "Shift");
+        let boxsize = header_f64(&p, "Header", "BoxSize");
+        assert_eq!(shift[0], 1.0);
+        assert_eq!(shift[2], 0.0);
+        assert!((shift[1] - (hmax - 5.0)).abs() < 1e-12, "{shift:?}");
+        assert_eq!(boxsize[0], 2.0);
+        assert!(
+            (boxsize[1] - (0.39 + 2.0 * hmax)).abs() < 1e-12,
+            "{boxsize:?}"
+        );
+        assert_eq!(boxsize[2], 1.0);
+        let c = gas_f64(&p, "Coordinates");
+        for i in 0..40 {
+            for k in 0..3 {
+                let x = c[3 * i + k];
+                assert!(x >= 0.0 && x < boxsize[k], "particle {i} axis {k}: {x}");
+            }
+        }
+        let back = read_snapshot(&p).unwrap();
+        assert_eq!(back.box_size, [2.0, 0.0, 1.0]);
+        for i in 0..40 {
+            assert!((back.pos[0][i] - s.pos[0][i]).abs() < 1e-15);
+            assert!((back.pos[1][i] - s.pos[1][i]).abs() < 1e-14);
+            // Wrapped: the same point of the periodic axis.
+            assert!((back.pos[2][i] - (s.pos[2][i] - 3.0)).abs() < 1e-15);
+        }
+        // 2D: the third BoxSize entry is the largest length, not 0
+        // (swiftsimio wraps positions by every entry).
+        let s2 = sample(2, 4);
+        write_snapshot(&p, &s2).unwrap();
+        assert_eq!(header_f64(&p, "Header", "BoxSize")[2], s2.box_size[1]);
+    }
+
+    #[test]
+    fn smoothing_lengths_in_swift_convention_by_kernel() {
+        let _serial = serial();
+        let dir = tmp();
+        let p = dir.path().join("h.hdf5");
+        for (kernel, gamma3) in [
+            (KernelKind::CubicSpline, 1.825742),
+            (KernelKind::WendlandC2, 1.936492),
+            (KernelKind::WendlandC4, 2.207940),
+        ] {
+            let mut s = sample(3, 6);
+            s.kernel = kernel;
+            s.h = Some(vec![0.5; 6]);
+            write_snapshot(&p, &s).unwrap();
+            let h = gas_f64(&p, "SmoothingLengths");
+            assert_eq!(h, vec![0.5 / gamma3; 6], "{kernel:?}");
+            assert_eq!(header_f64(&p, "HydroScheme", "Kernel gamma"), [gamma3]);
+            assert_eq!(stated_h_convention(&p).unwrap(), Some(HConvention::Swift));
+            let back = read_snapshot(&p).unwrap();
+            assert_eq!(back.kernel, kernel);
+            assert_reads_back(&back, &s);
+        }
+    }
+
+    #[test]
+    fn swift_output_smoothing_length_is_converted() {
+        let _serial = serial();
+        let dir = tmp();
+        let p = dir.path().join("swift.hdf5");
+        let s = sample(3, 4);
+        // SWIFT's own output: Code "SWIFT", no marker, its kernel named;
+        // first with its Kernel gamma, then with the name alone.
+        write_snapshot(&p, &s).unwrap();
+        {
+            let f = h5::File::open_rw(&p).unwrap();
+            let ds = f.dataset("PartType0/SmoothingLengths").unwrap();
+            ds.write_raw(&[1.0; 4]).unwrap();
+            ds.delete_attr("Convention").unwrap();
+            let h = f.group("Header").unwrap();
+            h.delete_attr("Code").unwrap();
+            attr_text(&h, "Code", "SWIFT", &Ctx { path: &p }).unwrap();
+            let hydro = f.group("HydroScheme").unwrap();
+            hydro.delete_attr("Kernel gamma").unwrap();
+            hydro
+                .new_attr::<f32>()
+                .shape(1)
+                .create("Kernel gamma")
+                .unwrap()
+                .write_raw(&[2.0f32])
+                .unwrap();
+        }
+        let back = read_snapshot(&p).unwrap();
+        assert_eq!(back.h, Some(vec![2.0; 4]));
+        // SWIFT's frame is kept: no shift undone.
+        assert_eq!(back.pos, s.pos);
+        {
+            let f = h5::File::open_rw(&p).unwrap();
+            f.group("HydroScheme")
+                .unwrap()
+                .delete_attr("Kernel gamma")
+                .unwrap();
+        }
+        let back = read_snapshot(&p).unwrap();
+        assert_eq!(back.h, Some(vec![SWIFT_CUBIC_GAMMA[2]; 4]));
+        let back = read_snapshot_with(&p, HConvention::SupportRadius).unwrap();
+        assert_eq!(back.h, Some(vec![1.0; 4]));
+    }
+
+    #[test]
+    fn older_files_still_read() {
+        let _serial = serial();
+        let dir = tmp();
+        // Our layout before SWIFT's conventions: singular names, h as the
+        // support radius with its marker, no Shift, scalar attributes.
+        let s = sample(2, 5);
+        let p = dir.path().join("old.hdf5");
+        write_snapshot(&p, &s).unwrap();
+        {
+            let f = h5::File::open_rw(&p).unwrap();
+            let g = f.group("PartType0").unwrap();
+            for (new, old) in [
+                ("InternalEnergies", "InternalEnergy"),
+                ("Densities", "Density"),
+            ] {
+                g.link_soft(&format!("/PartType0/{new}"), old).unwrap();
+            }
+            g.unlink("SmoothingLengths").unwrap();
+            let ds = g
+                .new_dataset::<f64>()
+                .shape(5)
+                .create("SmoothingLength")
+                .unwrap();
+            ds.write_raw(s.h.as_ref().unwrap()).unwrap();
+            attr_str(&ds, "Convention", SUPPORT_RADIUS);
+            let h = f.group("Header").unwrap();
+            h.delete_attr("Time").unwrap();
+            h.new_attr::<f64>()
+                .shape(())
+                .create("Time")
+                .unwrap()
+                .write_scalar(&s.time)
+                .unwrap();
+        }
+        let back = read_snapshot(&p).unwrap();
+        assert_eq!(back.h, s.h);
+        assert_reads_back(&back, &s);
+        assert_eq!(
+            stated_h_convention(&p).unwrap(),
+            Some(HConvention::SupportRadius)
+        );
+    }
+
+    fn attr_str(loc: &h5::Location, name: &str, v: &str) {
+        let s = VarLenUnicode::from_str(v).unwrap();
+        loc.new_attr::<VarLenUnicode>()
+            .shape(())
+            .create(name)
+            .unwrap()
+            .write_scalar(&s)
+            .unwrap();
+    }
+
+    #[test]
+    fn units_are_written_and_read() {
+        let _serial = serial();
+        let dir = tmp();
+        let p = dir.path().join("units.hdf5");
+        let mut s = sample(2, 3);
+        s.units = "3.0857e24,1.989e43,3.0857e19".parse().unwrap();
+        write_snapshot(&p, &s).unwrap();
+        assert_eq!(
+            header_f64(&p, "Units", "Unit length in cgs (U_L)"),
+            [3.0857e24]
+        );
+        assert_eq!(
+            header_f64(&p, "InternalCodeUnits", "Unit mass in cgs (U_M)"),
+            [1.989e43]
+        );
+        let f = h5::File::open(&p).unwrap();
+        let rho = f.dataset("PartType0/Densities").unwrap();
+        let e: Vec<f32> = rho.attr("U_L exponent").unwrap().read_raw().unwrap();
+        assert_eq!(e, [-2.0]);
+        let c: Vec<f64> = rho
+            .attr("Conversion factor to CGS (not including cosmological corrections)")
+            .unwrap()
+            .read_raw()
+            .unwrap();
+        assert!((c[0] - 1.989e43 / 3.0857e24f64.powi(2)).abs() < 1e-12 * c[0]);
+        drop(f);
+        assert_eq!(read_snapshot(&p).unwrap().units, s.units);
     }
 
     /// Writes an IC file the way GADGET/SWIFT tools do (f32 data, 32-bit
@@ -1307,28 +1940,8 @@ mod tests {
         assert_eq!(s.id, vec![7, 8, 9]);
         // No marker, no SWIFT HydroScheme: support radius as written.
         assert_eq!(s.h, Some(vec![1.0, 2.0, 3.0]));
-        let s = read_snapshot_with(&p, HConvention::SwiftCubic).unwrap();
+        let s = read_snapshot_with(&p, HConvention::Swift).unwrap();
         assert_eq!(s.h.unwrap()[1], 2.0 * SWIFT_CUBIC_GAMMA[1]);
-    }
-
-    #[test]
-    fn swift_output_smoothing_length_is_converted() {
-        let _serial = serial();
-        let dir = tmp();
-        let p = dir.path().join("swift.hdf5");
-        let mut s = sample(3, 4);
-        s.h = Some(vec![1.0; 4]);
-        write_snapshot(&p, &s).unwrap();
-        {
-            // Make it look like SWIFT's output: no marker attribute.
-            let f = h5::File::open_rw(&p).unwrap();
-            let ds = f.dataset("PartType0/SmoothingLength").unwrap();
-            ds.delete_attr("Convention").unwrap();
-        }
-        let back = read_snapshot(&p).unwrap();
-        assert_eq!(back.h, Some(vec![SWIFT_CUBIC_GAMMA[2]; 4]));
-        let back = read_snapshot_with(&p, HConvention::SupportRadius).unwrap();
-        assert_eq!(back.h, Some(vec![1.0; 4]));
     }
 
     fn kind_of(p: &Path) -> Hdf5ErrorKind {
@@ -1383,7 +1996,12 @@ mod tests {
     fn missing_groups_and_datasets_are_named() {
         let _serial = serial();
         let dir = tmp();
-        for name in ["Velocities", "InternalEnergy", "ParticleIDs", "Coordinates"] {
+        for name in [
+            "Velocities",
+            "InternalEnergies",
+            "ParticleIDs",
+            "Coordinates",
+        ] {
             let p = broken(&dir, &format!("no{name}.hdf5"), |f| {
                 f.group("PartType0").unwrap().unlink(name).unwrap()
             });
@@ -1416,14 +2034,14 @@ mod tests {
         let _serial = serial();
         let dir = tmp();
         let p = broken(&dir, "len.hdf5", |f| {
-            replace_f64(f, "Density", &[7], &[1.0; 7])
+            replace_f64(f, "Densities", &[7], &[1.0; 7])
         });
         match kind_of(&p) {
             Hdf5ErrorKind::Length {
                 dataset,
                 expected: 8,
                 found: 7,
-            } => assert_eq!(dataset, "PartType0/Density"),
+            } => assert_eq!(dataset, "PartType0/Densities"),
             k => panic!("{k:?}"),
         }
         let p = broken(&dir, "vel.hdf5", |f| {
@@ -1516,18 +2134,18 @@ mod tests {
         let p = broken(&dir, "negu.hdf5", |f| {
             let mut u = vec![1.0; 8];
             u[2] = -1.0;
-            replace_f64(f, "InternalEnergy", &[8], &u)
+            replace_f64(f, "InternalEnergies", &[8], &u)
         });
         match kind_of(&p) {
             Hdf5ErrorKind::Value {
                 dataset, index: 2, ..
             } => {
-                assert_eq!(dataset, "PartType0/InternalEnergy")
+                assert_eq!(dataset, "PartType0/InternalEnergies")
             }
             k => panic!("{k:?}"),
         }
         let p = broken(&dir, "h0.hdf5", |f| {
-            replace_f64(f, "SmoothingLength", &[8], &[0.0; 8])
+            replace_f64(f, "SmoothingLengths", &[8], &[0.0; 8])
         });
         assert!(matches!(kind_of(&p), Hdf5ErrorKind::Value { index: 0, .. }));
         let p = broken(&dir, "strid.hdf5", |f| {
@@ -1567,7 +2185,7 @@ mod tests {
             write_snapshot(&p, &bad).unwrap_err().kind,
             Hdf5ErrorKind::Invalid(_)
         ));
-        assert_bitwise_eq(&read_snapshot(&p).unwrap(), &good);
+        assert_reads_back(&read_snapshot(&p).unwrap(), &good);
         let e = write_snapshot(&dir.path().join("no/dir/x.hdf5"), &good).unwrap_err();
         assert!(matches!(e.kind, Hdf5ErrorKind::Io(_)));
     }

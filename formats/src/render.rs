@@ -483,12 +483,12 @@ pub fn particles_of<const D: usize>(
         )
     };
     if snap.h.is_none() {
-        return Err(missing("the smoothing length", "h", "SmoothingLength"));
+        return Err(missing("the smoothing length", "h", "SmoothingLengths"));
     }
     let rho = snap
         .rho
         .as_ref()
-        .ok_or_else(|| missing("the density", "rho", "Density"))?;
+        .ok_or_else(|| missing("the density", "rho", "Densities"))?;
     if snap.is_empty() {
         bail!("{}: the snapshot has no particles", path.display());
     }

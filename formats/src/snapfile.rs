@@ -179,7 +179,7 @@ fn read_hdf5(path: &Path, h: Option<HConv>) -> anyhow::Result<Snapshot> {
     match hdf5::stated_h_convention(path)? {
         Some(stated) => {
             let file = match stated {
-                HConvention::SwiftCubic => (HConv::Swift, "its HydroScheme group"),
+                HConvention::Swift => (HConv::Swift, "its HydroScheme group"),
                 _ => (HConv::Support, "its SmoothingLength Convention attribute"),
             };
             let snap = hdf5::read_snapshot(path)?;
@@ -283,7 +283,7 @@ mod tests {
         use hdf5_metno as h5;
 
         /// SWIFT's makeIC layout: our writer's file without our marker
-        /// and without the HydroScheme group; SmoothingLength = `h`.
+        /// and without the HydroScheme group; SmoothingLengths = `h`.
         fn swift_ic(path: &Path, h: f64) {
             let mut s = Snapshot::zeroed(2, 4);
             for i in 0..4 {
@@ -292,10 +292,9 @@ mod tests {
             s.h = Some(vec![h; 4]);
             write_snapshot(path, &s).unwrap();
             let f = h5::File::open_rw(path).unwrap();
-            f.dataset("PartType0/SmoothingLength")
-                .unwrap()
-                .delete_attr("Convention")
-                .unwrap();
+            let ds = f.dataset("PartType0/SmoothingLengths").unwrap();
+            ds.write_raw(&[h; 4]).unwrap();
+            ds.delete_attr("Convention").unwrap();
             f.unlink("HydroScheme").unwrap();
             f.close().unwrap();
         }
@@ -317,8 +316,9 @@ mod tests {
             let mut s = Snapshot::zeroed(2, 4);
             s.h = Some(vec![support; 4]);
             write_snapshot(&own, &s).unwrap();
+            // (It holds SWIFT's h = support / gamma, read back to rounding.)
             for c in [None, Some(HConv::Swift), Some(HConv::Support)] {
-                assert_eq!(h(&own, c), support, "{c:?}");
+                assert!((h(&own, c) - support).abs() < 1e-15, "{c:?}");
             }
         }
     }

@@ -6,6 +6,8 @@
 
 use std::fmt;
 
+use simd_sph::KernelKind;
+
 /// One particle set at one instant.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Snapshot {
@@ -25,17 +27,144 @@ pub struct Snapshot {
     pub mass: Vec<f64>,
     /// Specific internal energy.
     pub u: Vec<f64>,
-    /// Smoothing length = kernel SUPPORT RADIUS (M4 cubic spline,
-    /// W = 0 for r >= h).
+    /// Smoothing length = the SUPPORT RADIUS of `kernel` (W = 0 for
+    /// r >= h).
     pub h: Option<Vec<f64>>,
     pub rho: Option<Vec<f64>>,
     pub p: Option<Vec<f64>>,
+    /// The kernel whose support radius `h` is (HDF5 files name it and
+    /// convert h to SWIFT's convention with its kernel_gamma).
+    pub kernel: KernelKind,
+    /// The units of the numbers (HDF5 files state them).
+    pub units: Units,
 }
 
 /// SWIFT's `kernel_gamma` = H / h for the cubic spline in 1, 2 and 3 D
 /// (SWIFT `src/kernel_hydro.h`, after Dehnen & Aly 2012): SWIFT's
 /// smoothing length is our support radius divided by this.
 pub const SWIFT_CUBIC_GAMMA: [f64; 3] = [1.732051, 1.778002, 1.825742];
+
+/// The unit system a snapshot's numbers are in, as SWIFT states one: the
+/// cgs value of the unit of length, mass and time (current and
+/// temperature do not enter the hydrodynamics and are 1). simd-sph itself
+/// has no units: the numbers are the caller's, cgs by default.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Units {
+    /// One length unit in cm.
+    pub length_cgs: f64,
+    /// One mass unit in g.
+    pub mass_cgs: f64,
+    /// One time unit in s.
+    pub time_cgs: f64,
+}
+
+impl Default for Units {
+    fn default() -> Self {
+        Units::CGS
+    }
+}
+
+impl Units {
+    /// Centimetre, gram, second.
+    pub const CGS: Units = Units {
+        length_cgs: 1.0,
+        mass_cgs: 1.0,
+        time_cgs: 1.0,
+    };
+    /// Metre, kilogram, second.
+    pub const SI: Units = Units {
+        length_cgs: 100.0,
+        mass_cgs: 1000.0,
+        time_cgs: 1.0,
+    };
+
+    /// Every unit finite and positive, else the first that is not.
+    pub fn check(&self) -> Result<(), SnapshotError> {
+        for (name, value) in [
+            ("unit of length", self.length_cgs),
+            ("unit of mass", self.mass_cgs),
+            ("unit of time", self.time_cgs),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SnapshotError::Header {
+                    name,
+                    value,
+                    rule: POSITIVE,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::str::FromStr for Units {
+    type Err = String;
+
+    /// `cgs`, `si`, or `L,M,t`: the cgs values of the units of length,
+    /// mass and time (`3.0857e24,1.989e43,3.0857e19` is SWIFT's Mpc,
+    /// 1e10 solar masses, and the time that makes the velocity unit 1
+    /// km/s).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "cgs" => return Ok(Units::CGS),
+            "si" => return Ok(Units::SI),
+            _ => {}
+        }
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("units '{s}': {e}; expected cgs, si or L,M,t in cgs"))?;
+        let [length_cgs, mass_cgs, time_cgs] = v[..] else {
+            return Err(format!(
+                "units '{s}': {} numbers, expected 3 (L,M,t in cgs), or cgs, si",
+                v.len()
+            ));
+        };
+        let u = Units {
+            length_cgs,
+            mass_cgs,
+            time_cgs,
+        };
+        u.check().map_err(|e| format!("units '{s}': {e}"))?;
+        Ok(u)
+    }
+}
+
+/// SWIFT's name of a kernel (its `kernel_name` in `src/kernel_hydro.h`,
+/// the `HydroScheme/Kernel function` attribute of its snapshots).
+pub fn swift_kernel_name(kernel: KernelKind) -> &'static str {
+    match kernel {
+        KernelKind::CubicSpline => "Cubic spline (M4)",
+        KernelKind::WendlandC2 => "Wendland C2",
+        KernelKind::WendlandC4 => "Wendland C4",
+    }
+}
+
+/// The kernel SWIFT calls `name` (case and spacing aside), if simd-sph
+/// has it.
+pub fn kernel_from_swift_name(name: &str) -> Option<KernelKind> {
+    let n = name.trim().to_ascii_lowercase();
+    KernelKind::ALL.into_iter().find(|&k| {
+        let swift = swift_kernel_name(k).to_ascii_lowercase();
+        n == swift || (k == KernelKind::CubicSpline && n.starts_with("cubic spline"))
+    })
+}
+
+/// SWIFT's `kernel_gamma` = H / h of a kernel in `dim` dimensions: the
+/// support radius H over SWIFT's smoothing length h. Dehnen & Aly (2012)
+/// define h by the kernel's second moment, h^2 = 4 <r^2> / dim, so gamma
+/// = H / (2 sqrt(<r^2> / dim)); the values are SWIFT's
+/// (`src/kernel_hydro.h`), except Wendland C4 in 1D, which SWIFT does not
+/// define: 1.936492 (= sqrt(15) / 2) from the same definition.
+pub fn swift_kernel_gamma(kernel: KernelKind, dim: usize) -> f64 {
+    let table = match kernel {
+        KernelKind::CubicSpline => SWIFT_CUBIC_GAMMA,
+        KernelKind::WendlandC2 => [1.620185, 1.897367, 1.936492],
+        KernelKind::WendlandC4 => [1.936492, 2.171239, 2.207940],
+    };
+    table[dim.clamp(1, 3) - 1]
+}
 
 /// Default adiabatic index when a file does not say (monatomic gas).
 pub const DEFAULT_GAMMA: f64 = 5.0 / 3.0;
@@ -159,6 +288,8 @@ impl Snapshot {
             h: None,
             rho: None,
             p: None,
+            kernel: KernelKind::CubicSpline,
+            units: Units::CGS,
         }
     }
 
@@ -240,6 +371,7 @@ impl Snapshot {
             }
         };
         header("time", self.time, self.time.is_finite(), FINITE)?;
+        self.units.check()?;
         header(
             "gamma",
             self.gamma,
