@@ -557,7 +557,8 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
         v
     };
 
-    let header = file.create_group("Header").map_err(cx.lib("Header"))?;
+    let group = |name: &str| file.create_group(name).map_err(cx.lib(name));
+    let header = group("Header")?;
     attr_num(&header, "BoxSize", &fbox.length, cx)?;
     attr_num(&header, "Time", &[snap.time], cx)?;
     attr_num(&header, "Dimension", &[dim as i32], cx)?;
@@ -592,10 +593,10 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
     attr_num(&header, "Step", &[snap.step], cx)?;
     attr_num(&header, "Periodic", &snap.periodic.map(i32::from), cx)?;
 
-    for group in ["Units", "InternalCodeUnits"] {
+    for name in ["Units", "InternalCodeUnits"] {
         // Snapshot and internal units are the same: the numbers are
         // written as the run holds them.
-        let g = file.create_group(group).map_err(cx.lib(group))?;
+        let g = group(name)?;
         let u = &snap.units;
         for (name, v) in [
             ("Unit mass in cgs (U_M)", u.mass_cgs),
@@ -608,14 +609,12 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
         }
     }
 
-    let cosmology = file
-        .create_group("Cosmology")
-        .map_err(cx.lib("Cosmology"))?;
+    let cosmology = group("Cosmology")?;
     attr_num(&cosmology, "Cosmological run", &[0i32], cx)?;
     attr_num(&cosmology, "Redshift", &[0.0f64], cx)?;
     attr_num(&cosmology, "Scale-factor", &[1.0f64], cx)?;
 
-    let code = file.create_group("Code").map_err(cx.lib("Code"))?;
+    let code = group("Code")?;
     attr_text(&code, "Code", "simd-sph", cx)?;
     attr_text(&code, "Code Version", env!("CARGO_PKG_VERSION"), cx)?;
     // swiftsimio's `metadata.code_info` prints these three.
@@ -623,7 +622,7 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
         attr_text(&code, name, "not recorded", cx)?;
     }
 
-    let policy = file.create_group("Policy").map_err(cx.lib("Policy"))?;
+    let policy = group("Policy")?;
     for (name, on) in [
         ("hydro", 1i32),
         ("self gravity", 0),
@@ -634,9 +633,7 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
 
     // SWIFT writes its parameter file here, every value as text; the one
     // that says what the box is.
-    let params = file
-        .create_group("Parameters")
-        .map_err(cx.lib("Parameters"))?;
+    let params = group("Parameters")?;
     let all_periodic = snap.periodic[..dim].iter().all(|&p| p);
     attr_text(
         &params,
@@ -645,9 +642,7 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
         cx,
     )?;
 
-    let hydro = file
-        .create_group("HydroScheme")
-        .map_err(cx.lib("HydroScheme"))?;
+    let hydro = group("HydroScheme")?;
     attr_text(
         &hydro,
         "Kernel function",
@@ -665,7 +660,7 @@ fn write_contents(file: &h5::File, snap: &Snapshot, cx: &Ctx) -> Result<(), Hdf5
     attr_num(&hydro, "Dimension", &[dim as i32], cx)?;
     attr_text(&hydro, "Scheme", "simd-sph SPH", cx)?;
 
-    let gas = file.create_group(GAS).map_err(cx.lib(GAS))?;
+    let gas = group(GAS)?;
     attr_num(&gas, "NumberOfParticles", &[n as i64], cx)?;
     attr_num(&gas, "TotalNumberOfParticles", &[n as i64], cx)?;
     write_f64(
