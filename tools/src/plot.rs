@@ -184,7 +184,7 @@ pub fn plot(args: &PlotArgs) -> anyhow::Result<()> {
     let rho = snap.rho.as_ref().with_context(|| {
         format!(
             "{}: plot needs the density rho of every particle, and this snapshot has none \
-             (CSV column `rho`, HDF5 dataset PartType0/Density)",
+             (CSV column `rho`, HDF5 dataset PartType0/Densities)",
             path.display()
         )
     })?;

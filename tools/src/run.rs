@@ -18,7 +18,7 @@ use simd_sph_formats::convert;
 use simd_sph_formats::csv::{self, DiagnosticsRow, DiagnosticsWriter, MetaLine, StepCounts};
 use simd_sph_formats::render::{self, MapField};
 use simd_sph_formats::snapfile::{self, SnapFormat};
-use simd_sph_formats::snapshot::Snapshot;
+use simd_sph_formats::snapshot::{Snapshot, Units};
 
 use crate::accuracy::{self, Accuracy};
 use crate::options::{self, HConvArg, MapFieldArg, SnapFormatArg};
@@ -143,6 +143,13 @@ pub struct RunArgs {
     /// the CSV `# simd-sph` line likewise), else open boundaries.
     #[arg(long = "box", value_delimiter = ',', allow_hyphen_values = true)]
     pub box_edges: Option<Vec<f64>>,
+    /// The units of the numbers, as HDF5 snapshots state them (their Units
+    /// group, read by SWIFT's tools): cgs, si, or L,M,t, the cgs values of
+    /// the units of length, mass and time (e.g. 3.0857e24,1.989e43,3.0857e19
+    /// for Mpc, 1e10 solar masses, km/s). simd-sph itself has no units.
+    /// Default: the --ic file's (HDF5), else cgs.
+    #[arg(long, value_parser = parse_units)]
+    pub units: Option<Units>,
     /// Dimensions (1, 2 or 3); default: the --ic file's, else 2 (1 for sod).
     #[arg(long)]
     pub dim: Option<usize>,
@@ -669,7 +676,13 @@ fn write_snapshots<T: Real, const D: usize>(
             let rest = (PART..n).step_by(PART).map(|s| part(s..(s + PART).min(n)));
             csv::write_snapshot_parts(&path, &part(0..PART.min(n)), rest, MetaLine::Write)?;
         } else {
-            f.write(&path, whole.get_or_insert_with(|| part(0..n)))?;
+            let whole = whole.get_or_insert_with(|| {
+                let mut s = part(0..n);
+                s.kernel = sim.config.kernel;
+                s.units = plan.units;
+                s
+            });
+            f.write(&path, whole)?;
         }
     }
     Ok(())
@@ -706,7 +719,15 @@ pub(crate) fn prepare<T: Real, const D: usize>(
     Ok((s, name, t_end, cfg))
 }
 
+fn parse_units(s: &str) -> Result<Units, String> {
+    s.parse()
+}
+
 fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> anyhow::Result<()> {
+    let units = args
+        .units
+        .or_else(|| ic.as_ref().map(|s| s.units))
+        .unwrap_or_default();
     let (s, name, t_end, cfg) = prepare::<T, D>(args, ic)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating the output directory {}", args.out.display()))?;
@@ -734,6 +755,7 @@ fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> a
         },
         exact: exact_spec(args, s.gamma),
         accuracy,
+        units,
     };
     let run_file = args.out.join(RUN_FILE);
     std::fs::write(
@@ -784,6 +806,8 @@ pub struct Plan {
     initial: Initial,
     exact: Option<ExactSpec>,
     accuracy: Option<Accuracy>,
+    /// The units HDF5 snapshots state (`--units`).
+    units: Units,
 }
 
 fn pad3<const D: usize>(v: &[f64; D]) -> [f64; 3] {
@@ -815,6 +839,11 @@ impl Plan {
         if let Some(a) = &self.accuracy {
             t.push_str(&format!("accuracy={}\n", a.to_text()));
         }
+        let u = &self.units;
+        t.push_str(&format!(
+            "units={:?},{:?},{:?}\n",
+            u.length_cgs, u.mass_cgs, u.time_cgs
+        ));
         t
     }
 
@@ -880,6 +909,13 @@ impl Plan {
             accuracy: match get("accuracy") {
                 Ok(a) => Some(Accuracy::from_text(a)?),
                 Err(_) => None,
+            },
+            // Checkpoints from before --units: cgs.
+            units: match get("units") {
+                Ok(text) => text
+                    .parse()
+                    .map_err(|e: String| anyhow::anyhow!("run setting `units`: {e}"))?,
+                Err(_) => Units::CGS,
             },
         })
     }
