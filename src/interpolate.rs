@@ -200,13 +200,7 @@ pub fn to_grid<T: Real, const D: usize>(
     field: &[T],
     grid: &GridSpec<D>,
 ) -> Result<Vec<f64>> {
-    if field.len() != p.len() {
-        return Err(Error::LengthMismatch {
-            field: "interpolated field",
-            expected: p.len(),
-            found: field.len(),
-        });
-    }
+    let weights = spread_weights(p, field)?;
     for k in 0..D {
         if grid.dims[k] == 0
             || grid.lo[k]
@@ -232,7 +226,6 @@ pub fn to_grid<T: Real, const D: usize>(
     };
     let mut out = vec![0.0; total];
     let step: [f64; D] = std::array::from_fn(|k| (grid.hi[k] - grid.lo[k]) / grid.dims[k] as f64);
-    let weights = spread_weights(p, field)?;
     for b in 0..p.len() {
         let (weight, h) = weights[b];
         let x: [f64; D] = std::array::from_fn(|k| p.pos[k][b].to_f64());
@@ -241,12 +234,19 @@ pub fn to_grid<T: Real, const D: usize>(
     Ok(out)
 }
 
-/// Per particle, m/rho A and h of the scatter form; refuses a particle
-/// without a density.
+/// Per particle, m/rho A and h of the scatter form; refuses a field of
+/// the wrong length and a particle without a density.
 fn spread_weights<T: Real, const D: usize>(
     p: &Particles<T, D>,
     field: &[T],
 ) -> Result<Vec<(f64, f64)>> {
+    if field.len() != p.len() {
+        return Err(Error::LengthMismatch {
+            field: "interpolated field",
+            expected: p.len(),
+            found: field.len(),
+        });
+    }
     (0..p.len())
         .map(|b| {
             let h = p.h[b].to_f64();
@@ -313,13 +313,7 @@ pub fn at_points<T: Real, const D: usize>(
     field: &[T],
     points: &[[f64; D]],
 ) -> Result<Vec<f64>> {
-    if field.len() != p.len() {
-        return Err(Error::LengthMismatch {
-            field: "interpolated field",
-            expected: p.len(),
-            found: field.len(),
-        });
-    }
+    let weights = spread_weights(p, field)?;
     if let Some((i, k)) = (0..points.len())
         .flat_map(|i| (0..D).map(move |k| (i, k)))
         .find(|&(i, k)| !points[i][k].is_finite())
@@ -330,7 +324,6 @@ pub fn at_points<T: Real, const D: usize>(
             reason: format!("point {i} has a non-finite coordinate on axis {k}"),
         });
     }
-    let weights = spread_weights(p, field)?;
     let mut out = vec![0.0; points.len()];
     if points.is_empty() {
         return Ok(out);
