@@ -95,6 +95,14 @@ pub enum Error {
         /// Iterations done.
         iterations: usize,
     },
+    /// Another rank of a distributed run failed (`comm::agree`): its
+    /// error's message, so every rank stops with it.
+    OnRank {
+        /// The rank that failed (the lowest, if several did).
+        rank: usize,
+        /// Its error, as text.
+        message: String,
+    },
 }
 
 impl fmt::Display for Error {
@@ -129,6 +137,7 @@ impl fmt::Display for Error {
                 f,
                 "particle id {id} (index {index}): smoothing length did not converge after {iterations} iterations (h = {h})"
             ),
+            Error::OnRank { rank, message } => write!(f, "rank {rank}: {message}"),
         }
     }
 }

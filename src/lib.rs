@@ -5,8 +5,10 @@
 //! r >= h); units are the caller's. See DESIGN.md in the repository.
 #![warn(missing_docs)]
 
+pub mod comm;
 pub mod config;
 pub mod density;
+pub mod distributed;
 pub mod domain;
 pub mod engine;
 pub mod eos;
