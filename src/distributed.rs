@@ -60,8 +60,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     pub fn gathered(&self) -> Result<Option<Simulation<T, D>>> {
         let mut s = Self::restore(
             self.particles.clone(),
-            self.domain.clone(),
-            self.config.clone(),
+            self.domain,
+            self.config,
             self.time,
             self.steps,
             self.next_dt,
