@@ -61,7 +61,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let mut s = Self::restore(
             self.particles.clone(),
             self.domain,
-            self.config,
+            self.config.clone(),
             self.time,
             self.steps,
             self.next_dt,
