@@ -461,7 +461,13 @@ fn gather_lanes<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
 /// other (same shift, same sink, contiguous there too): Morton order makes
 /// neighbouring cells adjacent in memory often, and one run of blocks over
 /// two cells fills the lanes better than two runs.
-fn merge_targets<T: Real>(targets: &mut Vec<Target<T>>) {
+///
+/// Only cells whose Morton keys follow each other are joined (not cells
+/// that merely follow each other in memory because the cells between
+/// them are empty): then the lanes a's sums are formed in are the same
+/// in every window of the global order that holds the two cells, so a
+/// rank of a distributed run forms them as one process does.
+fn merge_targets<T: Real, const D: usize>(grid: &CellGrid<T, D>, targets: &mut Vec<Target<T>>) {
     targets.sort_unstable_by_key(|t| t.start);
     let mut w = 0;
     for r in 0..targets.len() {
@@ -469,6 +475,7 @@ fn merge_targets<T: Real>(targets: &mut Vec<Target<T>>) {
         if w > 0 {
             let last = &mut targets[w - 1];
             if last.end == t.start
+                && follows(grid, last.end - 1, t.start)
                 && last.own == t.own
                 && last.offset + (last.end - last.start) == t.offset
                 && last.shift == t.shift
@@ -481,6 +488,14 @@ fn merge_targets<T: Real>(targets: &mut Vec<Target<T>>) {
         w += 1;
     }
     targets.truncate(w);
+}
+
+/// Whether particle `b`'s cell is the one after particle `a`'s in Morton
+/// order (keys one apart).
+#[inline]
+fn follows<T: Real, const D: usize>(grid: &CellGrid<T, D>, a: usize, b: usize) -> bool {
+    let key = |i: usize| crate::morton::key(grid.coords(grid.cell_of[i] as usize));
+    key(a) + 1 == key(b)
 }
 
 /// The non-empty cells of `links` as targets (offset = start), after the
@@ -678,15 +693,21 @@ impl<T: Real> Engine<T> {
                         (t.own, t.offset) = (false, halo.offset[i] as usize);
                     }
                 }
-                merge_targets(targets);
+                merge_targets(grid, targets);
                 // The cell's own pairs a < b continue into a target that
-                // follows it in memory, unshifted and in the own output.
+                // follows it in memory and in Morton order, unshifted and
+                // in the own output.
                 let range = grid.range(cell);
                 let mut self_end = range.end;
                 let zero_shift = [zero; MAX_DIM];
                 if let Some(i) = targets
                     .iter()
-                    .position(|t| t.start == range.end && t.own && t.shift == zero_shift)
+                    .position(|t| {
+                        t.start == range.end
+                            && t.own
+                            && t.shift == zero_shift
+                            && follows(grid, range.end - 1, t.start)
+                    })
                 {
                     self_end = targets.remove(i).end;
                 }
@@ -772,7 +793,7 @@ impl<T: Real> Engine<T> {
                 if c != cell {
                     let p = grid.occupied_pos[c] as usize;
                     link_targets(grid, Some(c), grid.full(p), segments);
-                    merge_targets(segments);
+                    merge_targets(grid, segments);
                     cell = c;
                 }
                 let acc = gather_lanes::<T, V, D, I>(geo, inter, segments, a as usize);

@@ -59,7 +59,7 @@ pub struct CellGrid<T: Real, const D: usize> {
     /// Cell edge length per axis.
     pub cell_size: [T; D],
     inv_cell_size: [T; D],
-    periodic: [bool; D],
+    pub(crate) periodic: [bool; D],
     box_len: [T; D],
     /// The support radius the cells were sized for (`plan`).
     pub support: T,
@@ -155,12 +155,31 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// open axes cover the particles' bounding box. Errors if the support
     /// exceeds half a periodic box.
     pub fn plan(&mut self, domain: &Domain<T, D>, pos: &[Vec<T>; D], support: T) -> Result<()> {
+        let bounds: [(f64, f64); D] = std::array::from_fn(|a| {
+            pos[a]
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(mn, mx), &x| {
+                    (mn.min(x.to_f64()), mx.max(x.to_f64()))
+                })
+        });
+        self.plan_with(domain, bounds, pos[0].len(), support)
+    }
+
+    /// [`CellGrid::plan`] from the particles' bounding box (`(min, max)`
+    /// per axis; only open axes use it) and count, which a distributed run
+    /// reduces over its ranks so every rank plans the one grid.
+    pub fn plan_with(
+        &mut self,
+        domain: &Domain<T, D>,
+        bounds: [(f64, f64); D],
+        n: usize,
+        support: T,
+    ) -> Result<()> {
         self.requested = 0.0;
         // New cells: the ranges must be filled anew even where every
         // particle keeps its cell number.
         self.cell_start.clear();
         self.cell_end.clear();
-        let n = pos[0].len();
         let k = self.reach as f64;
         let s = support.to_f64();
         if !(s.is_finite() && s > 0.0) {
@@ -187,11 +206,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                     });
                 }
             } else {
-                let (mn, mx) = pos[a]
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(mn, mx), &x| {
-                        (mn.min(x.to_f64()), mx.max(x.to_f64()))
-                    });
+                let (mn, mx) = bounds[a];
                 lo[a] = mn;
                 ext[a] = mx - mn;
             }

@@ -8,7 +8,6 @@
 pub mod comm;
 pub mod config;
 pub mod density;
-pub mod distributed;
 pub mod domain;
 pub mod engine;
 pub mod eos;
@@ -29,6 +28,7 @@ pub mod real;
 pub mod schedule;
 pub mod simulation;
 pub mod stats;
+pub mod sums;
 pub mod timebins;
 
 pub use config::{AlphaSource, Config, DensityMethod, TimeStepping, ViscosityForm};

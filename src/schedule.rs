@@ -42,6 +42,9 @@ pub struct Schedule {
     pub chunk_cells: Vec<(u32, u32)>,
     /// Per chunk, its particle index range.
     pub chunk_range: Vec<(u32, u32)>,
+    /// Per chunk, its number in the whole run (ascending; in a single
+    /// process, with gaps where a cell's work spans several shares).
+    pub chunk_id: Vec<u64>,
     /// Chunk of every linear cell (`u32::MAX` for empty cells).
     pub chunk_of_cell: Vec<u32>,
     /// Per chunk, its halo.
@@ -89,32 +92,39 @@ impl Schedule {
     /// Cuts the occupied cells of `grid` (for `n` particles) into chunks and
     /// finds their halos.
     pub fn plan<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, n: usize) {
+        let costs: Vec<u64> = (0..grid.occupied.len()).map(|p| cell_cost(grid, p)).collect();
+        let total: u64 = costs.iter().sum();
+        let mut ids = Vec::with_capacity(costs.len());
+        chunk_ids(&costs, 0, total, self.chunk_count(n as u64), &mut ids);
+        self.plan_from_ids(grid, &ids);
+    }
+
+    /// The number of chunks the work of `n` particles (over all ranks) is
+    /// cut into.
+    pub fn chunk_count(&self, n: u64) -> u64 {
+        n.div_ceil(self.chunk_particles as u64).max(1)
+    }
+
+    /// The chunks given by the chunk number of every occupied cell of
+    /// `grid` (`ids[p]` for `grid.occupied[p]`, non-decreasing): a run of
+    /// cells with one number is a chunk, and chunks are added in the order
+    /// of their numbers. A rank of a distributed run plans its cells and
+    /// halo cells with the numbers the single process gives them, so its
+    /// particles' sums are formed in the same order.
+    pub fn plan_from_ids<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, ids: &[u64]) {
+        assert_eq!(ids.len(), grid.occupied.len(), "one chunk number per cell");
         self.planned_for = (grid.generation, self.chunk_particles);
-        // Work of a cell: its particles times the candidates they test
-        // (their own cell and the linked cells), plus one per particle.
-        let cost = |p: usize| -> u64 {
-            let m = grid.range(grid.occupied[p] as usize).len() as u64;
-            let others: u64 = grid
-                .half(p)
-                .iter()
-                .map(|l| grid.range(l.cell as usize).len() as u64)
-                .sum();
-            m * (m + others) + m
-        };
-        let total_cost: u64 = (0..grid.occupied.len()).map(cost).sum();
-        let chunks = n.div_ceil(self.chunk_particles).max(1) as u64;
         self.chunk_cells.clear();
         self.chunk_range.clear();
+        self.chunk_id.clear();
         let total: usize = grid.dims.iter().product();
         self.chunk_of_cell.clear();
         self.chunk_of_cell.resize(total, u32::MAX);
-        // Chunk x ends at the first cell where the running cost reaches
-        // (x + 1) / chunks of the total.
-        let mut done = 0u64;
         for (p, &cell) in grid.occupied.iter().enumerate() {
             let r = grid.range(cell as usize);
-            let x = self.chunk_cells.len();
-            if x == 0 || done * chunks >= x as u64 * total_cost {
+            if self.chunk_id.last() != Some(&ids[p]) {
+                debug_assert!(self.chunk_id.last().is_none_or(|&l| l < ids[p]));
+                self.chunk_id.push(ids[p]);
                 self.chunk_cells.push((p as u32, p as u32));
                 self.chunk_range.push((r.start as u32, r.start as u32));
             }
@@ -122,7 +132,6 @@ impl Schedule {
             self.chunk_cells[x].1 = p as u32 + 1;
             self.chunk_range[x].1 = r.end as u32;
             self.chunk_of_cell[cell as usize] = x as u32;
-            done += cost(p);
         }
         let chunks = self.chunk_cells.len();
         resize_keeping(&mut self.halo, &mut self.spare_halos, chunks);
@@ -158,6 +167,39 @@ impl Schedule {
                 self.incoming[y].push((x as u32, i as u32));
             }
         }
+    }
+}
+
+/// Work of occupied cell `p` of `grid`: its particles times the
+/// candidates they test (their own cell and the linked cells), plus one
+/// per particle.
+pub fn cell_cost<T: Real, const D: usize>(grid: &CellGrid<T, D>, p: usize) -> u64 {
+    let m = grid.range(grid.occupied[p] as usize).len() as u64;
+    let others: u64 = grid
+        .half(p)
+        .iter()
+        .map(|l| grid.range(l.cell as usize).len() as u64)
+        .sum();
+    m * (m + others) + m
+}
+
+/// Chunk numbers of consecutive cells with work `costs`, when the cells
+/// before them hold work `before` and all cells `total`: a cell's number
+/// is the share, of `chunks` equal shares of the total, in which its work
+/// begins. A function of the running sum alone, so a rank that knows the
+/// work before its cells (an exclusive scan) numbers them as one process
+/// numbers all.
+pub fn chunk_ids(costs: &[u64], before: u64, total: u64, chunks: u64, ids: &mut Vec<u64>) {
+    ids.clear();
+    let mut done = before;
+    for &c in costs {
+        let id = if total == 0 {
+            0
+        } else {
+            ((done as u128 * chunks as u128) / total as u128) as u64
+        };
+        ids.push(id.min(chunks - 1));
+        done += c;
     }
 }
 

@@ -157,7 +157,11 @@ pub struct Simulation<T: Real, const D: usize> {
     new_steps: Vec<u64>,
     /// Per updated particle, values of the viscosity switch.
     switched: Vec<(T, T, T)>,
+    /// In a distributed run, the ranks and this rank's share.
+    dist: Option<distributed::Dist>,
 }
+
+mod distributed;
 
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// Checks the input, estimates h where all h are zero, and computes the
@@ -180,6 +184,15 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if estimate_h {
             sim.estimate_h()?;
         }
+        sim.start_state();
+        sim.first_forces()?;
+        sim.next_dt = sim.courant_dt()?;
+        Ok(sim)
+    }
+
+    /// The predicted values and the viscosity at the start of a run.
+    fn start_state(&mut self) {
+        let sim = self;
         let p = &mut sim.particles;
         p.rho_state.clone_from(&p.rho);
         for k in 0..D {
@@ -194,6 +207,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let a = T::from_f64(sim.config.alpha_min.unwrap_or(sim.config.alpha));
             p.alpha.iter_mut().for_each(|x| *x = a);
         }
+    }
+
+    /// The forces at t = 0 (the continuity option starts from the
+    /// summation density).
+    fn first_forces(&mut self) -> Result<()> {
+        let sim = self;
         if sim.config.density == DensityMethod::Continuity {
             // The continuity option starts from the summation density.
             sim.config.density = DensityMethod::Summation;
@@ -204,25 +223,30 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         } else {
             sim.calc_forces(0.0)?;
         }
-        sim.next_dt = sim.courant_dt()?;
-        Ok(sim)
+        Ok(())
     }
 
     /// A first h for every particle from the mean number density of the box
     /// (periodic) or of the particles' bounding box (open axes).
     fn estimate_h(&mut self) -> Result<()> {
         let p = &self.particles;
-        let n = p.len() as f64;
+        let n = self.n_total() as f64;
         let mut volume = 1.0;
         for k in 0..D {
             let len = if self.domain.periodic[k] {
                 self.domain.length(k).to_f64()
             } else {
-                let (mn, mx) = p.pos[k]
+                let (mut mn, mut mx) = p.pos[k]
                     .iter()
                     .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                         (a.min(x.to_f64()), b.max(x.to_f64()))
                     });
+                if let Some(c) = self.comm() {
+                    [mn, mx] = [
+                        crate::comm::min_f64(c, [mn])[0],
+                        crate::comm::max_f64(c, [mx])[0],
+                    ];
+                }
                 (mx - mn) * (n / (n - 1.0).max(1.0))
             };
             volume *= len;
@@ -251,17 +275,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// infinity every step.
     fn diagnostics_and_canary(&self) -> (Diagnostics<D>, f64) {
         let p = &self.particles;
-        let mut d = Diagnostics {
-            time: self.time,
-            dt: 0.0,
-            mass: 0.0,
-            momentum: [0.0; D],
-            momentum_scale: 0.0,
-            kinetic: 0.0,
-            thermal: 0.0,
-            total: 0.0,
-        };
-        let mut canary = 0.0;
         // With bins, v and u hold the half-kicked values of each particle's
         // step; the predicted ones are everybody's at the current time.
         let (vel, u) = if self.block.is_some() {
@@ -269,23 +282,78 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         } else {
             (&p.vel, &p.u)
         };
-        for i in 0..p.len() {
+        // Terms per particle: m, m v, m |v|, m v^2 / 2, m u (slots).
+        const SLOTS: usize = 7;
+        let terms = |i: usize| -> [f64; SLOTS] {
+            let mut t = [0.0; SLOTS];
             let m = p.mass[i].to_f64();
-            d.mass += m;
+            t[0] = m;
+            let mut v2 = 0.0;
+            for k in 0..D {
+                let v = vel[k][i].to_f64();
+                t[1 + k] = m * v;
+                v2 += v * v;
+            }
+            t[1 + D] = m * v2.sqrt();
+            t[2 + D] = 0.5 * m * v2;
+            t[3 + D] = m * u[i].to_f64();
+            t
+        };
+        // Two passes: the largest term of every slot, then the sums in a
+        // unit below it (crate::sums): exact integer sums, so their bits do
+        // not depend on the order of the particles or on how many ranks
+        // hold them.
+        let mut canary = 0.0;
+        let mut max = [0.0f64; SLOTS];
+        for i in 0..p.len() {
             canary += p.h[i].to_f64() + p.rho[i].to_f64();
             for k in 0..D {
                 canary += p.pos[k][i].to_f64();
             }
-            let mut v2 = 0.0;
-            for k in 0..D {
-                let v = vel[k][i].to_f64();
-                d.momentum[k] += m * v;
-                v2 += v * v;
+            for (m, t) in max.iter_mut().zip(terms(i)) {
+                *m = m.max(t.abs());
+                if !t.is_finite() {
+                    *m = f64::NAN;
+                }
             }
-            d.momentum_scale += m * v2.sqrt();
-            d.kinetic += 0.5 * m * v2;
-            d.thermal += m * u[i].to_f64();
         }
+        let comm = self.comm();
+        if let Some(c) = comm {
+            max = crate::comm::max_f64(c, max);
+            canary = if crate::comm::any(c, !canary.is_finite()) {
+                f64::NAN
+            } else {
+                0.0
+            };
+        }
+        let unit = max.map(crate::sums::unit_exponent);
+        let mut fixed = [0i128; SLOTS];
+        for i in 0..p.len() {
+            for ((f, t), &e) in fixed.iter_mut().zip(terms(i)).zip(&unit) {
+                *f += crate::sums::to_fixed(t, e);
+            }
+        }
+        if let Some(c) = comm {
+            let all = crate::comm::gather_values(c, &fixed);
+            fixed = std::array::from_fn(|k| all.iter().map(|r| r[k]).sum());
+        }
+        let sum: [f64; SLOTS] = std::array::from_fn(|k| {
+            if max[k].is_finite() {
+                crate::sums::from_fixed(fixed[k], unit[k])
+            } else {
+                f64::NAN
+            }
+        });
+        let mut d = Diagnostics {
+            time: self.time,
+            dt: 0.0,
+            mass: sum[0],
+            momentum: std::array::from_fn(|k| sum[1 + k]),
+            momentum_scale: sum[1 + D],
+            kinetic: sum[2 + D],
+            thermal: sum[3 + D],
+            total: 0.0,
+        };
         d.total = d.kinetic + d.thermal;
         (d, canary)
     }
@@ -308,6 +376,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 })
                 .sum()
         })
+    }
+
+    /// Names the first non-finite value (`check_finite`) where the canary
+    /// says there is one, on any rank.
+    fn check_canary(&self, step: u64) -> Result<()> {
+        let bad = !self.canary().is_finite();
+        match self.comm() {
+            None if bad => self.check_finite(step),
+            None => Ok(()),
+            Some(c) if crate::comm::any(c, bad) => crate::comm::agree(c, self.check_finite(step)),
+            Some(_) => Ok(()),
+        }
     }
 
     /// The first position, velocity, h, rho or u that is NaN or infinite,
@@ -407,6 +487,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// checkpoint. Refused mid-block (bins), where the particles' current
     /// accelerations belong to different times.
     pub fn set_external_acceleration(&mut self, acc: Option<[Vec<T>; D]>) -> Result<()> {
+        if self.dist.is_some() {
+            return Err(Error::InvalidConfig {
+                name: "external acceleration",
+                value: "set".into(),
+                reason: "not available in a distributed run yet".into(),
+            });
+        }
         if let Some(b) = self.block {
             return Err(Error::InvalidConfig {
                 name: "external acceleration",
@@ -512,7 +599,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let dt = self.time - before;
         let (mut d, canary) = self.diagnostics_and_canary();
         if !(canary.is_finite() && d.total.is_finite()) {
-            self.check_finite(self.steps)?;
+            match self.comm() {
+                Some(c) => crate::comm::agree(c, self.check_finite(self.steps))?,
+                None => self.check_finite(self.steps)?,
+            }
         }
         d.dt = dt;
         let st = &mut self.stats;
@@ -526,16 +616,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     fn advance(&mut self, dt: f64) -> Result<()> {
         // A value made non-finite between steps (the fields are public) is
         // named before it can mislead the grid or the h iteration.
-        if !self.canary().is_finite() {
-            self.check_finite(self.steps + 1)?;
-        }
+        self.check_canary(self.steps + 1)?;
         self.drift1(dt);
         self.calc_forces(dt)?;
-        self.kick(dt)?;
+        let kicked = self.kick(dt);
+        match self.comm() {
+            Some(c) => crate::comm::agree(c, kicked)?,
+            None => kicked?,
+        }
         self.drift2(dt);
         self.time += dt;
         self.steps += 1;
-        self.updates += self.particles.len() as u64;
+        self.updates += self.n_total() as u64;
         self.stats.bins = 1;
         self.next_dt = self.courant_dt()?;
         Ok(())
@@ -1053,6 +1145,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 .map(|i| particle_dt(p, i, cfl, evolves))
                 .reduce(|| f64::INFINITY, f64::min)
         });
+        let dt = match self.comm() {
+            Some(c) => crate::comm::min_f64(c, [dt])[0],
+            None => dt,
+        };
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::InvalidConfig {
                 name: "dt",
@@ -1112,6 +1208,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         if self.config.needs_flow() {
             self.update_strength(dt);
+        }
+        if self.dist.is_some() {
+            // The ghosts' density, pressure, Omega, viscosity and switches
+            // as their owners computed them.
+            self.refresh_ghosts();
+            self.derive_ghosts();
         }
         if !self.partial {
             self.swap_force_outputs();
@@ -1193,6 +1295,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 .du_dt
                 .iter_mut()
                 .for_each(|x| *x = T::splat(Default::default()));
+        }
+        if self.dist.is_some() {
+            self.drop_ghosts();
         }
         debug_assert_eq!(<ForceSums<T, D> as Accum<T>>::LEN, D + 3);
         self.stats.time_force = start.elapsed().as_secs_f64();
@@ -1354,6 +1459,41 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// box length) and returns a typical one: the `CELL_QUANTILE` of a
     /// sample of at most 4096 h, taken at a fixed stride.
     fn check_h(&mut self) -> Result<f64> {
+        let local = self.check_h_local();
+        let (hmax, limit) = match self.comm() {
+            None => local?,
+            Some(c) => {
+                let (h, limit) = crate::comm::agree(c, local)?;
+                (crate::comm::max_f64(c, [h])[0], limit)
+            }
+        };
+        let n = self.n_total();
+        if n < 2 {
+            return Ok(hmax);
+        }
+        // Every stride-th particle of the (whole run's) order.
+        let stride = n.div_ceil(4096).max(1);
+        let p = &self.particles;
+        self.h_sample.clear();
+        match self.comm() {
+            None => self
+                .h_sample
+                .extend(p.h.iter().step_by(stride).map(|h| h.to_f64())),
+            Some(c) => {
+                let (before, _) = crate::comm::exscan_u64(c, p.len() as u64);
+                let first = (stride - before as usize % stride) % stride;
+                let mine: Vec<f64> = p.h.iter().skip(first).step_by(stride).map(|h| h.to_f64()).collect();
+                self.h_sample = crate::comm::gather_values(c, &mine).concat();
+            }
+        }
+        let k = ((self.h_sample.len() - 1) as f64 * CELL_QUANTILE) as usize;
+        let (_, typical, _) = self.h_sample.select_nth_unstable_by(k, f64::total_cmp);
+        Ok((*typical).min(limit))
+    }
+
+    /// The checks of `check_h` on this rank's particles: the largest h
+    /// and the limit on it.
+    fn check_h_local(&self) -> Result<(f64, f64)> {
         let p = &self.particles;
         let zero = T::splat(Default::default());
         // The first bad h, else the first largest (the same for any split).
@@ -1400,21 +1540,15 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 limit,
             });
         }
-        if p.len() < 2 {
-            return Ok(h);
-        }
-        let stride = p.len().div_ceil(4096).max(1);
-        self.h_sample.clear();
-        self.h_sample
-            .extend(p.h.iter().step_by(stride).map(|h| h.to_f64()));
-        let k = ((self.h_sample.len() - 1) as f64 * CELL_QUANTILE) as usize;
-        let (_, typical, _) = self.h_sample.select_nth_unstable_by(k, f64::total_cmp);
-        Ok((*typical).min(limit))
+        Ok((h, limit))
     }
 
     /// Sizes the cells from the typical h, sorts the particles into them
     /// and links every cell to the cells its own largest h reaches.
     fn rebuild_grid(&mut self) -> Result<()> {
+        if self.dist.is_some() {
+            return self.rebuild_grid_distributed();
+        }
         let start = Instant::now();
         let typical = self.check_h()?;
         // On levels 2^(1/8) apart, so the cells change only when the typical
@@ -1476,7 +1610,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // Newton steps up to this relative size end the iteration with a
         // first-order density update instead of another pass.
         let taylor_step = T::from_f64(10.0 * tol);
-        let n = self.particles.len();
+        let n = self.n_total();
         let mut regrids = 0;
         self.rebuild_grid()?;
         self.select_updating();
@@ -1575,33 +1709,53 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
             self.active.truncate(keep);
             self.bracket.truncate(keep);
-            if self.active.is_empty() {
+            let (still, outgrown) = match self.comm() {
+                None => (self.active.len(), outgrown),
+                Some(c) => {
+                    let [a, o] = crate::comm::sum_u64(c, [self.active.len() as u64, outgrown as u64]);
+                    (a as usize, o > 0)
+                }
+            };
+            if still == 0 {
                 break;
             }
             iterations += 1;
             if iterations > self.config.max_h_iterations || regrids > 50 {
                 self.restore_evaluated_h();
-                let i = self.active[0] as usize;
-                let p = &self.particles;
-                return Err(Error::NotConverged {
-                    id: p.id[i],
-                    index: i,
-                    h: p.h[i].to_f64(),
-                    iterations,
-                });
+                let failed = match self.active.first() {
+                    None => Ok(()),
+                    Some(&i) => {
+                        let (i, p) = (i as usize, &self.particles);
+                        Err(Error::NotConverged {
+                            id: p.id[i],
+                            index: i,
+                            h: p.h[i].to_f64(),
+                            iterations,
+                        })
+                    }
+                };
+                return match self.comm() {
+                    Some(c) => crate::comm::agree(c, failed),
+                    None => failed,
+                };
             }
             if outgrown {
                 // New links for the grown h; everybody else's rho was
                 // summed over links that covered their (unchanged) h.
                 regrids += 1;
-                if let Err(e) = self.relink() {
+                let relinked = if self.dist.is_some() {
+                    self.relink_keeping_iteration()
+                } else {
+                    self.relink()
+                };
+                if let Err(e) = relinked {
                     self.restore_evaluated_h();
                     return Err(e);
                 }
             }
             // A symmetric pass visits each pair once, a gather twice: when
             // most particles are still iterating, redo everybody.
-            self.density_pass(!partial && 2 * self.active.len() > n);
+            self.density_pass(!partial && 2 * still > n);
         }
         self.stats.h_iterations += iterations;
         self.stats.regrids = regrids;
@@ -1609,12 +1763,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let p = &mut self.particles;
         std::mem::swap(&mut p.rho, &mut self.density_out[0]);
         let count = &self.density_out[2];
-        let total: f64 = self
+        let mut total: f64 = self
             .updating
             .iter()
             .map(|&i| count[i as usize].to_f64())
             .sum();
-        self.stats.mean_neighbours = total / self.updating.len().max(1) as f64;
+        let mut updated = self.updating.len();
+        if let Some(c) = self.comm() {
+            // Whole numbers: their sum is exact in any order.
+            total = crate::comm::gather_values(c, &[total]).iter().map(|r| r[0]).sum();
+            updated = self.stats.active;
+        }
+        self.stats.mean_neighbours = total / updated.max(1) as f64;
         debug_assert_eq!(<DensitySums<T> as Accum<T>>::LEN, 3);
         Ok(())
     }
@@ -1630,10 +1790,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 self.updating
                     .extend((0..n as u32).filter(|&i| end[i as usize] == b.tick));
             }
-            None => self.updating.extend(0..n as u32),
+            None => self.updating.extend(self.owned().start as u32..self.owned().end as u32),
         }
-        self.partial = self.updating.len() < n;
-        self.stats.active = self.updating.len();
+        self.partial = self.updating.len() < self.owned().len();
+        self.stats.active = match self.comm() {
+            Some(c) => crate::comm::sum_u64(c, [self.updating.len() as u64])[0] as usize,
+            None => self.updating.len(),
+        };
     }
 
     /// With bins, the inactive particles near the updated ones: those in
@@ -1693,7 +1856,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
 
     /// Continuity option: rho is integrated (already predicted by DRIFT1);
     /// h follows from it.
-    fn continuity_h(&mut self) -> Result<()> {
+    fn continuity_h_local(&mut self) -> Result<()> {
         let p = &mut self.particles;
         let vd = unit_ball_volume(D);
         for i in 0..p.len() {
@@ -1710,6 +1873,15 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let h = (self.config.neighbours * p.mass[i].to_f64() / (vd * rho)).powf(1.0 / D as f64);
             p.h[i] = T::from_f64(h);
         }
+        Ok(())
+    }
+
+    fn continuity_h(&mut self) -> Result<()> {
+        let checked = self.continuity_h_local();
+        match self.comm() {
+            Some(c) => crate::comm::agree(c, checked)?,
+            None => checked?,
+        }
         self.rebuild_grid()?;
         self.select_updating();
         Ok(())
@@ -1718,6 +1890,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// The seed's interpolation of `field` (one value per particle, current
     /// order) at every particle: A_a and grad A_a (see `interpolate::at_particles`).
     pub fn interpolate(&self, field: &[T]) -> Result<(Vec<T>, [Vec<T>; D])> {
+        if self.dist.is_some() {
+            return Err(Error::InvalidConfig {
+                name: "interpolate",
+                value: "distributed".into(),
+                reason: "interpolate the gathered simulation (`gathered`) instead".into(),
+            });
+        }
         crate::interpolate::at_particles(&self.particles, &self.domain, field)
     }
 
@@ -1803,6 +1982,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             external: None,
             updates: 0,
             block: None,
+            dist: None,
         }
     }
 }

@@ -1,0 +1,98 @@
+//! A run spread over ranks gives bitwise the single-process result: ranks
+//! as threads of this process (`comm::on_threads`; the MPI transport is
+//! tested by simd-sph-tools' tests/mpi.rs), 1 to 4 of them, on flows whose
+//! particles cross from rank to rank.
+
+use simd_sph::comm::{on_threads, Comm};
+use simd_sph::problem::{setup, Problem, ProblemOptions};
+use simd_sph::{Config, Diagnostics, Particles, Real, Simulation, TimeStepping};
+use std::sync::Arc;
+
+/// Particles [n r / R, n (r + 1) / R) of `p`.
+fn share<T: Real, const D: usize>(p: &Particles<T, D>, r: usize, ranks: usize) -> Particles<T, D> {
+    let n = p.len();
+    let (a, b) = (n * r / ranks, n * (r + 1) / ranks);
+    let mut s = p.clone();
+    s.for_each_real_field(|_, f| {
+        f.truncate(b);
+        f.drain(..a);
+    });
+    for f in [&mut s.id, &mut s.step_begin, &mut s.step_end] {
+        f.truncate(b);
+        f.drain(..a);
+    }
+    s
+}
+
+fn assert_bitwise<T: Real, const D: usize>(what: &str, got: &Particles<T, D>, want: &Particles<T, D>) {
+    assert_eq!(got.id, want.id, "{what}: ids (the order) differ");
+    let (mut g, mut w) = (got.clone(), want.clone());
+    for ((name, a), (_, b)) in g.real_fields_mut().into_iter().zip(w.real_fields_mut()) {
+        if let Some(i) = (0..a.len()).find(|&i| a[i].to_f64().to_bits() != b[i].to_f64().to_bits()) {
+            panic!("{what}: field {name} of particle {i} (id {}): {} vs {}", got.id[i], a[i], b[i]);
+        }
+    }
+}
+
+/// `steps` steps of `problem` (`side` particles along x) in one process and on 1..=4 ranks: every
+/// field of every particle, the diagnostics, time and counters agree bit
+/// for bit.
+fn same_on_ranks<T: Real, const D: usize>(problem: Problem, side: usize, steps: usize) {
+    let o = ProblemOptions {
+        n: Some(side),
+        ..Default::default()
+    };
+    let s = setup::<T, D>(problem, &o).unwrap();
+    let mut config = Config::new(D, s.gamma);
+    config.timestep = TimeStepping::Global;
+    config.threads = 1;
+    let mut serial = Simulation::new(s.particles.clone(), s.domain, config.clone()).unwrap();
+    let want: Vec<Diagnostics<D>> = (0..steps).map(|_| serial.step().unwrap()).collect();
+    for ranks in 1..=4 {
+        let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
+            let r = comm.rank();
+            let mut sim = Simulation::new_distributed(
+                share(&s.particles, r, ranks),
+                s.domain,
+                config.clone(),
+                comm,
+            )
+            .unwrap();
+            let diags: Vec<Diagnostics<D>> = (0..steps).map(|_| sim.step().unwrap()).collect();
+            let whole = sim.gathered().unwrap();
+            (diags, whole, sim.time, sim.updates, sim.halo_stats())
+        });
+        for (r, (diags, whole, time, updates, halo)) in out.into_iter().enumerate() {
+            let what = format!("{problem} {D}D on {ranks} ranks, rank {r}");
+            assert_eq!(diags, want, "{what}: diagnostics");
+            assert_eq!((time, updates), (serial.time, serial.updates), "{what}");
+            if ranks > 1 {
+                let h = halo.expect("halo counters");
+                assert!(h.ghosts > 0 && h.bytes_sent > 0, "{what}: no halo exchanged: {h:?}");
+            }
+            match whole {
+                Some(w) => {
+                    assert_eq!(r, 0, "{what}: gathered off rank 0");
+                    assert_bitwise(&what, &w.particles, &serial.particles);
+                    assert_eq!(w.next_dt.to_bits(), serial.next_dt.to_bits(), "{what}: next dt");
+                }
+                None => assert_ne!(r, 0, "{what}: nothing gathered on rank 0"),
+            }
+        }
+    }
+}
+
+#[test]
+fn sedov_2d_is_the_same_on_any_number_of_ranks() {
+    same_on_ranks::<f64, 2>(Problem::Sedov, 32, 12);
+}
+
+#[test]
+fn kelvin_helmholtz_2d_is_the_same_on_any_number_of_ranks() {
+    same_on_ranks::<f32, 2>(Problem::Kh, 32, 15);
+}
+
+#[test]
+fn sedov_3d_is_the_same_on_any_number_of_ranks() {
+    same_on_ranks::<f64, 3>(Problem::Sedov, 12, 6);
+}
