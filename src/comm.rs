@@ -187,11 +187,7 @@ pub fn min_f64<const K: usize>(comm: &dyn Comm, v: [f64; K]) -> [f64; K] {
 /// Element-wise maximum over the ranks.
 pub fn max_f64<const K: usize>(comm: &dyn Comm, v: [f64; K]) -> [f64; K] {
     let all = gather_values(comm, &v);
-    std::array::from_fn(|k| {
-        all.iter()
-            .map(|r| r[k])
-            .fold(f64::NEG_INFINITY, f64::max)
-    })
+    std::array::from_fn(|k| all.iter().map(|r| r[k]).fold(f64::NEG_INFINITY, f64::max))
 }
 
 /// Whether `b` holds on any rank.

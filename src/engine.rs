@@ -700,15 +700,12 @@ impl<T: Real> Engine<T> {
                 let range = grid.range(cell);
                 let mut self_end = range.end;
                 let zero_shift = [zero; MAX_DIM];
-                if let Some(i) = targets
-                    .iter()
-                    .position(|t| {
-                        t.start == range.end
-                            && t.own
-                            && t.shift == zero_shift
-                            && follows(grid, range.end - 1, t.start)
-                    })
-                {
+                if let Some(i) = targets.iter().position(|t| {
+                    t.start == range.end
+                        && t.own
+                        && t.shift == zero_shift
+                        && follows(grid, range.end - 1, t.start)
+                }) {
                     self_end = targets.remove(i).end;
                 }
                 symmetric_cell::<T, V, D, I>(

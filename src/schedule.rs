@@ -92,7 +92,9 @@ impl Schedule {
     /// Cuts the occupied cells of `grid` (for `n` particles) into chunks and
     /// finds their halos.
     pub fn plan<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, n: usize) {
-        let costs: Vec<u64> = (0..grid.occupied.len()).map(|p| cell_cost(grid, p)).collect();
+        let costs: Vec<u64> = (0..grid.occupied.len())
+            .map(|p| cell_cost(grid, p))
+            .collect();
         let total: u64 = costs.iter().sum();
         let mut ids = Vec::with_capacity(costs.len());
         chunk_ids(&costs, 0, total, self.chunk_count(n as u64), &mut ids);

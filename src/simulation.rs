@@ -1482,7 +1482,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             Some(c) => {
                 let (before, _) = crate::comm::exscan_u64(c, p.len() as u64);
                 let first = (stride - before as usize % stride) % stride;
-                let mine: Vec<f64> = p.h.iter().skip(first).step_by(stride).map(|h| h.to_f64()).collect();
+                let mine: Vec<f64> =
+                    p.h.iter()
+                        .skip(first)
+                        .step_by(stride)
+                        .map(|h| h.to_f64())
+                        .collect();
                 self.h_sample = crate::comm::gather_values(c, &mine).concat();
             }
         }
@@ -1712,7 +1717,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let (still, outgrown) = match self.comm() {
                 None => (self.active.len(), outgrown),
                 Some(c) => {
-                    let [a, o] = crate::comm::sum_u64(c, [self.active.len() as u64, outgrown as u64]);
+                    let [a, o] =
+                        crate::comm::sum_u64(c, [self.active.len() as u64, outgrown as u64]);
                     (a as usize, o > 0)
                 }
             };
@@ -1771,7 +1777,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let mut updated = self.updating.len();
         if let Some(c) = self.comm() {
             // Whole numbers: their sum is exact in any order.
-            total = crate::comm::gather_values(c, &[total]).iter().map(|r| r[0]).sum();
+            total = crate::comm::gather_values(c, &[total])
+                .iter()
+                .map(|r| r[0])
+                .sum();
             updated = self.stats.active;
         }
         self.stats.mean_neighbours = total / updated.max(1) as f64;
@@ -1790,7 +1799,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 self.updating
                     .extend((0..n as u32).filter(|&i| end[i as usize] == b.tick));
             }
-            None => self.updating.extend(self.owned().start as u32..self.owned().end as u32),
+            None => self
+                .updating
+                .extend(self.owned().start as u32..self.owned().end as u32),
         }
         self.partial = self.updating.len() < self.owned().len();
         self.stats.active = match self.comm() {

@@ -54,7 +54,11 @@ mod tests {
         let (mut s, mut c) = (0.0f64, 0.0f64);
         for &x in &terms {
             let t = s + x;
-            c += if s.abs() >= x.abs() { (s - t) + x } else { (x - t) + s };
+            c += if s.abs() >= x.abs() {
+                (s - t) + x
+            } else {
+                (x - t) + s
+            };
             s = t;
         }
         let exact = s + c;

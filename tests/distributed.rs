@@ -24,12 +24,20 @@ fn share<T: Real, const D: usize>(p: &Particles<T, D>, r: usize, ranks: usize) -
     s
 }
 
-fn assert_bitwise<T: Real, const D: usize>(what: &str, got: &Particles<T, D>, want: &Particles<T, D>) {
+fn assert_bitwise<T: Real, const D: usize>(
+    what: &str,
+    got: &Particles<T, D>,
+    want: &Particles<T, D>,
+) {
     assert_eq!(got.id, want.id, "{what}: ids (the order) differ");
     let (mut g, mut w) = (got.clone(), want.clone());
     for ((name, a), (_, b)) in g.real_fields_mut().into_iter().zip(w.real_fields_mut()) {
-        if let Some(i) = (0..a.len()).find(|&i| a[i].to_f64().to_bits() != b[i].to_f64().to_bits()) {
-            panic!("{what}: field {name} of particle {i} (id {}): {} vs {}", got.id[i], a[i], b[i]);
+        if let Some(i) = (0..a.len()).find(|&i| a[i].to_f64().to_bits() != b[i].to_f64().to_bits())
+        {
+            panic!(
+                "{what}: field {name} of particle {i} (id {}): {} vs {}",
+                got.id[i], a[i], b[i]
+            );
         }
     }
 }
@@ -66,15 +74,26 @@ fn same_on_ranks<T: Real, const D: usize>(problem: Problem, side: usize, steps: 
             let what = format!("{problem} {D}D on {ranks} ranks, rank {r}");
             assert_eq!(diags, want, "{what}: diagnostics");
             assert_eq!((time, updates), (serial.time, serial.updates), "{what}");
+            if ranks > 1 && problem == Problem::Kh {
+                let h = halo.expect("halo counters");
+                assert!(h.migrated > 0, "{what}: no particle changed rank: {h:?}");
+            }
             if ranks > 1 {
                 let h = halo.expect("halo counters");
-                assert!(h.ghosts > 0 && h.bytes_sent > 0, "{what}: no halo exchanged: {h:?}");
+                assert!(
+                    h.ghosts > 0 && h.bytes_sent > 0,
+                    "{what}: no halo exchanged: {h:?}"
+                );
             }
             match whole {
                 Some(w) => {
                     assert_eq!(r, 0, "{what}: gathered off rank 0");
                     assert_bitwise(&what, &w.particles, &serial.particles);
-                    assert_eq!(w.next_dt.to_bits(), serial.next_dt.to_bits(), "{what}: next dt");
+                    assert_eq!(
+                        w.next_dt.to_bits(),
+                        serial.next_dt.to_bits(),
+                        "{what}: next dt"
+                    );
                 }
                 None => assert_ne!(r, 0, "{what}: nothing gathered on rank 0"),
             }

@@ -383,6 +383,7 @@ fn name(e: &Error) -> String {
         Error::SupportTooLarge { .. } => "SupportTooLarge",
         Error::NotConverged { .. } => "NotConverged",
         Error::NonFinite { field, .. } => return format!("NonFinite {field}"),
+        Error::OnRank { .. } => "OnRank",
     };
     n.to_string()
 }

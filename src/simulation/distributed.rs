@@ -39,6 +39,9 @@ pub struct HaloStats {
     pub seconds: f64,
     /// Times the ranges were cut anew by work.
     pub rebalances: u64,
+    /// Particles received from other ranks after the first distribution:
+    /// they moved into this rank's cells (or their cells were given to it).
+    pub migrated: u64,
 }
 
 /// The ranks of a distributed run and this rank's share.
@@ -147,7 +150,11 @@ fn unpack<T: Real, const D: usize>(
     let n = u64::get(&b[..8]) as usize;
     let w = real_bytes::<T>();
     let fields = real_fields(p);
-    assert_eq!(b.len(), 8 + n * (fields * w + 24), "a particle message of another layout");
+    assert_eq!(
+        b.len(),
+        8 + n * (fields * w + 24),
+        "a particle message of another layout"
+    );
     let mut k = 0;
     p.for_each_real_field(|_, f| {
         let base = 8 + k * n * w;
@@ -183,6 +190,24 @@ fn unpack_into<T: Real, const D: usize>(p: &mut Particles<T, D>, b: &[u8], at: &
         |f, j, v| f[at[j] as usize] = v,
     );
     assert_eq!(n, at.len(), "a refresh of other ghosts than were sent");
+}
+
+/// Appends the particles `idx` of `from` to `to`.
+fn append_selected<T: Real, const D: usize>(
+    to: &mut Particles<T, D>,
+    from: &mut Particles<T, D>,
+    idx: &[u32],
+) {
+    for ((_, t), (_, f)) in to.real_fields_mut().into_iter().zip(from.real_fields_mut()) {
+        t.extend(idx.iter().map(|&i| f[i as usize]));
+    }
+    for (t, f) in [
+        (&mut to.id, &from.id),
+        (&mut to.step_begin, &from.step_begin),
+        (&mut to.step_end, &from.step_end),
+    ] {
+        t.extend(idx.iter().map(|&i| f[i as usize]));
+    }
 }
 
 /// Keeps the particles in `keep` only.
@@ -468,15 +493,26 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 pack(p, l, &mut send[r]);
             }
         }
-        let mut got = d.exchange(send);
-        let mut own = Vec::new();
-        pack(p, &lists[me], &mut own);
-        got[me] = own;
-        let mut all = Particles::zeros(0);
-        for b in &got {
-            unpack_append(&mut all, b);
+        let got = d.exchange(send);
+        let count = |b: &[u8]| if b.len() < 8 { 0 } else { u64::get(&b[..8]) };
+        let arrived: u64 = got.iter().map(|b| count(b)).sum();
+        let left = p.len() - lists[me].len();
+        if arrived > 0 || left > 0 {
+            // In rank order: the particles from lower ranks, the kept ones,
+            // those from higher ranks.
+            let mut all = Particles::zeros(0);
+            for (r, b) in got.iter().enumerate() {
+                if r == me {
+                    append_selected(&mut all, p, &lists[me]);
+                } else {
+                    unpack_append(&mut all, b);
+                }
+            }
+            self.particles = all;
         }
-        self.particles = all;
+        if d.halo.computations > 0 {
+            d.halo.migrated += arrived;
+        }
         d.owned = None;
         d.halo.seconds += t0.elapsed().as_secs_f64();
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
@@ -504,21 +540,42 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         for bx in &boxes {
             put_box::<D>(bx, &mut b);
         }
-        let all_boxes: Vec<Vec<CellBox<D>>> = c
-            .all_gather(&b)
-            .iter()
-            .map(|b| get_boxes::<D>(b))
-            .collect();
-        // The owned cells each other rank needs.
+        let all_boxes: Vec<Vec<CellBox<D>>> =
+            c.all_gather(&b).iter().map(|b| get_boxes::<D>(b)).collect();
+        // The owned cells each other rank needs: box against box first,
+        // then the cells of the boxes that are near.
         let mut cells_for: Vec<Vec<u32>> = vec![Vec::new(); ranks];
-        for &cell in &grid.occupied {
-            let g = grid.coords(cell as usize);
-            let reach = grid.cell_reach[cell as usize].to_f64();
-            for (r, bs) in all_boxes.iter().enumerate() {
-                if r != me && bs.iter().any(|bx| may_link(grid, g, reach, bx)) {
-                    cells_for[r].push(cell);
+        let mut mark = vec![false; grid.occupied.len()];
+        for (r, theirs) in all_boxes.iter().enumerate() {
+            if r == me {
+                continue;
+            }
+            mark.iter_mut().for_each(|m| *m = false);
+            for a in &boxes {
+                for b in theirs {
+                    if !may_link(grid, a, b) {
+                        continue;
+                    }
+                    for pos in a.cells.clone() {
+                        let cell = grid.occupied[pos] as usize;
+                        let g = grid.coords(cell);
+                        let one = CellBox {
+                            lo: g,
+                            hi: g,
+                            reach: grid.cell_reach[cell].to_f64(),
+                            cells: 0..0,
+                        };
+                        if !mark[pos] && may_link(grid, &one, b) {
+                            mark[pos] = true;
+                        }
+                    }
                 }
             }
+            cells_for[r].extend(
+                (0..mark.len())
+                    .filter(|&q| mark[q])
+                    .map(|q| grid.occupied[q]),
+            );
         }
         for (r, cells) in cells_for.iter().enumerate() {
             let s = &mut d.send[r];
@@ -568,13 +625,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if first == usize::MAX {
             // No particle of its own: the owned range is empty where the
             // rank's keys would begin.
-            let at = keys
-                .iter()
-                .filter(|&&k| k < d.split[me])
-                .count();
+            let at = keys.iter().filter(|&&k| k < d.split[me]).count();
             (first, last) = (at, at);
         }
-        debug_assert_eq!(last - first, n_own, "the owned particles are not contiguous");
+        debug_assert_eq!(
+            last - first,
+            n_own,
+            "the owned particles are not contiguous"
+        );
         d.owned = Some(first..last);
         d.halo.seconds += t0.elapsed().as_secs_f64();
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
@@ -688,7 +746,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         for (&p, &cost) in mine.iter().zip(&costs) {
             let key = morton::key(grid.coords(grid.occupied[p] as usize));
             for (b, s) in proposal.iter_mut().enumerate() {
-                if *s == u64::MAX && done as u128 * ranks as u128 >= (b as u128 + 1) * total as u128 {
+                if *s == u64::MAX && done as u128 * ranks as u128 >= (b as u128 + 1) * total as u128
+                {
                     *s = key;
                 }
             }
@@ -833,11 +892,14 @@ fn sample_splitters(c: &dyn Comm, keys: &[u64], n_global: u64) -> Vec<u64> {
 }
 
 /// A box of cells (coordinates, inclusive) with the largest reach in it.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct CellBox<const D: usize> {
     lo: [u32; D],
     hi: [u32; D],
     reach: f64,
+    /// Its cells, as positions in the grid's occupied list (this rank's
+    /// boxes only).
+    cells: Range<usize>,
 }
 
 /// The occupied cells of `grid` in boxes: runs of cells in one aligned
@@ -846,7 +908,7 @@ fn cell_boxes<T: Real, const D: usize>(grid: &CellGrid<T, D>) -> Vec<CellBox<D>>
     let shift = 6u32;
     let mut boxes: Vec<CellBox<D>> = Vec::new();
     let mut block = u64::MAX;
-    for &cell in &grid.occupied {
+    for (pos, &cell) in grid.occupied.iter().enumerate() {
         let g = grid.coords(cell as usize);
         let reach = grid.cell_reach[cell as usize].to_f64();
         let b = morton::key(g) >> shift;
@@ -855,10 +917,12 @@ fn cell_boxes<T: Real, const D: usize>(grid: &CellGrid<T, D>) -> Vec<CellBox<D>>
                 lo: g,
                 hi: g,
                 reach,
+                cells: pos..pos + 1,
             });
             block = b;
         } else {
             let bx = boxes.last_mut().expect("a box");
+            bx.cells.end = pos + 1;
             for a in 0..D {
                 bx.lo[a] = bx.lo[a].min(g[a]);
                 bx.hi[a] = bx.hi[a].max(g[a]);
@@ -885,6 +949,7 @@ fn get_boxes<const D: usize>(b: &[u8]) -> Vec<CellBox<D>> {
                 lo: [0; D],
                 hi: [0; D],
                 reach: f64::get(&c[8 * D..]),
+                cells: 0..0,
             };
             for a in 0..D {
                 bx.lo[a] = u32::get(&c[8 * a..8 * a + 4]);
@@ -895,34 +960,42 @@ fn get_boxes<const D: usize>(b: &[u8]) -> Vec<CellBox<D>> {
         .collect()
 }
 
-/// Whether the cell at `g` with reach `reach` may link to a cell in `bx`:
-/// their nearest points (periodic images included) are closer than the
-/// larger reach. Never false where `CellGrid::link` would link them (the
-/// gap is taken a little short).
+/// Whether a cell in box `a` may link to a cell in box `b`: the boxes'
+/// nearest points (periodic images included) are closer than the larger
+/// of their reaches. Never false where `CellGrid::link` would link two of
+/// their cells (the gap is taken a little short).
 fn may_link<T: Real, const D: usize>(
     grid: &CellGrid<T, D>,
-    g: [u32; D],
-    reach: f64,
-    bx: &CellBox<D>,
+    a: &CellBox<D>,
+    b: &CellBox<D>,
 ) -> bool {
-    let r = reach.max(bx.reach);
+    let r = a.reach.max(b.reach);
     let mut d2 = 0.0;
-    for a in 0..D {
-        let (x, lo, hi) = (g[a] as i64, bx.lo[a] as i64, bx.hi[a] as i64);
-        let mut off = if x < lo {
-            lo - x
-        } else if x > hi {
-            x - hi
+    for k in 0..D {
+        let (alo, ahi, blo, bhi) = (
+            a.lo[k] as i64,
+            a.hi[k] as i64,
+            b.lo[k] as i64,
+            b.hi[k] as i64,
+        );
+        let mut off = if ahi < blo {
+            blo - ahi
+        } else if bhi < alo {
+            alo - bhi
         } else {
             0
         };
-        if grid.periodic[a] && off > 0 {
-            let n = grid.dims[a] as i64;
-            // Through the boundary: from x down to hi, or up to lo.
-            let wrap = if x < lo { x + n - hi } else { lo + n - x };
+        if grid.periodic[k] && off > 0 {
+            let n = grid.dims[k] as i64;
+            // The other way round, through the boundary.
+            let wrap = if ahi < blo {
+                alo + n - bhi
+            } else {
+                blo + n - ahi
+            };
             off = off.min(wrap);
         }
-        let gap = ((off as f64) - 1.01).max(0.0) * grid.cell_size[a].to_f64();
+        let gap = ((off as f64) - 1.01).max(0.0) * grid.cell_size[k].to_f64();
         d2 += gap * gap;
     }
     d2 < r * r
