@@ -315,13 +315,19 @@ impl Accuracy {
         dir: &Path,
         sim: &Simulation<T, D>,
     ) -> anyhow::Result<Option<ModeLog>> {
-        if !matches!(self, Accuracy::Kh(_)) || D != 2 {
+        if !self.logs_mode(D) {
             return Ok(None);
         }
         let keep = (sim.steps > 0).then_some(sim.time);
         let mut log = ModeLog::create(&dir.join(KH_MODE_FILE), keep)?;
         log.record(sim.time, mode_amplitude(sim))?;
         Ok(Some(log))
+    }
+
+    /// Whether a run in `dim` dimensions logs the KH mode amplitude every
+    /// step ([`Accuracy::mode_log`]).
+    pub fn logs_mode(&self, dim: usize) -> bool {
+        matches!(self, Accuracy::Kh(_)) && dim == 2
     }
 
     /// The summary lines (without indent): the Gresho v_phi error, or the

@@ -3,8 +3,11 @@
 
 mod accuracy;
 mod bench;
+#[cfg(feature = "mpi")]
+mod mpi_comm;
 mod options;
 mod plot;
+mod ranks;
 mod reference;
 mod render;
 mod run;
@@ -49,22 +52,45 @@ enum Command {
 
 fn main() {
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Run(args) => run::run(&args),
-        Command::Resume {
-            dir,
-            t_end,
-            max_steps,
-            allow_other_build,
-        } => run::resume(&dir, t_end, max_steps, allow_other_build),
-        Command::Render(args) => render::render(&args),
-        Command::Plot(args) => plot::plot(&args),
-        Command::Bench(args) => bench::bench(&args),
+    let code = {
+        // MPI lives until the end of this block (finalised on drop).
+        let ranks = match ranks::Ranks::start() {
+            Ok(ranks) => ranks,
+            Err(e) => {
+                eprintln!("error: {}", message(&e));
+                std::process::exit(1);
+            }
+        };
+        let result = match cli.command {
+            Command::Run(args) => run::run(&args, &ranks),
+            Command::Resume {
+                dir,
+                t_end,
+                max_steps,
+                allow_other_build,
+            } => run::resume(&dir, t_end, max_steps, allow_other_build, &ranks),
+            _ if ranks.distributed() => Err(anyhow::anyhow!(
+                "only `run` and `resume` go on many processes (this is one of {} ranks): \
+                 start this command without mpirun",
+                ranks.size()
+            )),
+            Command::Render(args) => render::render(&args),
+            Command::Plot(args) => plot::plot(&args),
+            Command::Bench(args) => bench::bench(&args),
+        };
+        // Every rank ends with the lowest failing rank's error, which rank
+        // 0 prints.
+        match ranks.agree(result) {
+            Ok(()) => 0,
+            Err(e) => {
+                if ranks.is_root() {
+                    eprintln!("error: {}", message(&e));
+                }
+                1
+            }
+        }
     };
-    if let Err(e) = result {
-        eprintln!("error: {}", message(&e));
-        std::process::exit(1);
-    }
+    std::process::exit(code);
 }
 
 /// The error and its causes on one line, leaving out a cause whose text

@@ -22,6 +22,7 @@ use simd_sph_formats::snapshot::{Snapshot, Units};
 
 use crate::accuracy::{self, Accuracy};
 use crate::options::{self, HConvArg, MapFieldArg, SnapFormatArg};
+use crate::ranks::Ranks;
 use crate::reference::{self, Reference, Tube};
 
 /// The built-in problems.
@@ -290,15 +291,18 @@ impl RunArgs {
 }
 
 /// Reads the initial conditions, then dispatches on precision and
-/// dimension (by default the file's).
-pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+/// dimension (by default the file's). Every rank of a distributed run
+/// reads them.
+pub fn run(args: &RunArgs, ranks: &Ranks) -> anyhow::Result<()> {
     for &f in &args.snap_format {
         SnapFormat::from(f).check_available()?;
     }
     let ic = match &args.ic {
         Some(path) => Some(
-            snapfile::read(path, args.h_convention.map(Into::into))
-                .with_context(|| format!("reading initial conditions {}", path.display()))?,
+            ranks.agree(
+                snapfile::read(path, args.h_convention.map(Into::into))
+                    .with_context(|| format!("reading initial conditions {}", path.display())),
+            )?,
         ),
         None => None,
     };
@@ -309,12 +313,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         bail!("--render-every draws maps of 2D and 3D runs; this run is 1D");
     }
     match (args.precision, dim) {
-        (Precision::F32, 1) => run_typed::<f32, 1>(args, ic),
-        (Precision::F32, 2) => run_typed::<f32, 2>(args, ic),
-        (Precision::F32, 3) => run_typed::<f32, 3>(args, ic),
-        (Precision::F64, 1) => run_typed::<f64, 1>(args, ic),
-        (Precision::F64, 2) => run_typed::<f64, 2>(args, ic),
-        (Precision::F64, 3) => run_typed::<f64, 3>(args, ic),
+        (Precision::F32, 1) => run_typed::<f32, 1>(args, ic, ranks),
+        (Precision::F32, 2) => run_typed::<f32, 2>(args, ic, ranks),
+        (Precision::F32, 3) => run_typed::<f32, 3>(args, ic, ranks),
+        (Precision::F64, 1) => run_typed::<f64, 1>(args, ic, ranks),
+        (Precision::F64, 2) => run_typed::<f64, 2>(args, ic, ranks),
+        (Precision::F64, 3) => run_typed::<f64, 3>(args, ic, ranks),
         (_, d) => bail!("--dim {d}: the dimension must be 1, 2 or 3"),
     }
 }
@@ -387,16 +391,19 @@ fn describe_box<T: Real, const D: usize>(d: &Domain<T, D>) -> String {
     axes.join(" x ")
 }
 
+/// The initial conditions; `notes`: print what was changed in them (rank
+/// 0 of a distributed run and a single process do).
 fn setup<T: Real, const D: usize>(
     args: &RunArgs,
     ic: Option<Snapshot>,
+    notes: bool,
 ) -> anyhow::Result<(Setup<T, D>, String)> {
     if let (Some(path), Some(snap)) = (&args.ic, ic) {
         let mut particles = convert::from_snapshot::<T, D>(&snap)
             .with_context(|| format!("initial conditions {}", path.display()))?;
         let domain = ic_domain::<T, D>(args, &snap)?;
         let wrapped = convert::wrap_positions(&mut particles, &domain);
-        if wrapped > 0 {
+        if wrapped > 0 && notes {
             eprintln!(
                 "{}: wrapped {wrapped} particle positions into the periodic box {}",
                 path.display(),
@@ -713,7 +720,16 @@ pub(crate) fn prepare<T: Real, const D: usize>(
     args: &RunArgs,
     ic: Option<Snapshot>,
 ) -> anyhow::Result<(Setup<T, D>, String, f64, Config)> {
-    let (s, name) = setup::<T, D>(args, ic)?;
+    prepare_notes(args, ic, true)
+}
+
+/// [`prepare`]; `notes`: as in [`setup`].
+fn prepare_notes<T: Real, const D: usize>(
+    args: &RunArgs,
+    ic: Option<Snapshot>,
+    notes: bool,
+) -> anyhow::Result<(Setup<T, D>, String, f64, Config)> {
+    let (s, name) = setup::<T, D>(args, ic, notes)?;
     let t_end = args.t_end.unwrap_or(s.t_end);
     let cfg = config(args, D, s.gamma);
     Ok((s, name, t_end, cfg))
@@ -723,18 +739,45 @@ fn parse_units(s: &str) -> Result<Units, String> {
     s.parse()
 }
 
-fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> anyhow::Result<()> {
+/// A run from its initial conditions. In a distributed run every rank
+/// has made them all, keeps its share and steps it; rank 0 writes.
+fn run_typed<T: Real, const D: usize>(
+    args: &RunArgs,
+    ic: Option<Snapshot>,
+    ranks: &Ranks,
+) -> anyhow::Result<()> {
     let units = args
         .units
         .or_else(|| ic.as_ref().map(|s| s.units))
         .unwrap_or_default();
-    let (s, name, t_end, cfg) = prepare::<T, D>(args, ic)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating the output directory {}", args.out.display()))?;
+    let (s, name, t_end, cfg) = prepare_notes::<T, D>(args, ic, ranks.is_root())?;
+    ranks.on_root(|| {
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("creating the output directory {}", args.out.display()))
+    })?;
     let t_setup = Instant::now();
     let accuracy = accuracy_spec(args, &s.particles);
-    let sim = Simulation::new(s.particles, s.domain, cfg)?;
-    let first = sim.diagnostics();
+    let sim = if ranks.distributed() {
+        let share = ranks.share(s.particles);
+        let sim = Simulation::new_distributed(share, s.domain, cfg, ranks.comm());
+        ranks.agree(sim.map_err(anyhow::Error::from))?
+    } else {
+        Simulation::new(s.particles, s.domain, cfg)?
+    };
+    // The initial conserved quantities, on rank 0 (which reports them).
+    let first = ranks.with_whole(&sim, |w| Ok(w.diagnostics()))?;
+    let initial = first.map_or(
+        Initial {
+            mass: f64::NAN,
+            momentum: [f64::NAN; 3],
+            energy: f64::NAN,
+        },
+        |first| Initial {
+            mass: first.mass,
+            momentum: pad3(&first.momentum),
+            energy: first.total,
+        },
+    );
     let plan = Plan {
         name,
         gamma: s.gamma,
@@ -748,24 +791,24 @@ fn run_typed<T: Real, const D: usize>(args: &RunArgs, ic: Option<Snapshot>) -> a
         log: args.log,
         quiet: args.quiet,
         out: args.out.clone(),
-        initial: Initial {
-            mass: first.mass,
-            momentum: pad3(&first.momentum),
-            energy: first.total,
-        },
+        initial,
         exact: exact_spec(args, s.gamma),
         accuracy,
         units,
     };
-    let run_file = args.out.join(RUN_FILE);
-    std::fs::write(
-        &run_file,
-        format!("# simd-sph run settings\n{}", plan.to_text()),
-    )
-    .with_context(|| format!("writing {}", run_file.display()))?;
-    let mut diag = DiagnosticsWriter::create(&args.out.join("diagnostics.csv"), D)?;
-    diag.write_row(&row(&first, &sim, false))?;
-    drive(sim, &plan, diag, t_setup.elapsed().as_secs_f64())
+    let diag = ranks.on_root(|| {
+        let run_file = args.out.join(RUN_FILE);
+        std::fs::write(
+            &run_file,
+            format!("# simd-sph run settings\n{}", plan.to_text()),
+        )
+        .with_context(|| format!("writing {}", run_file.display()))?;
+        let mut diag = DiagnosticsWriter::create(&args.out.join("diagnostics.csv"), D)?;
+        let first = first.as_ref().expect("rank 0 has the initial diagnostics");
+        diag.write_row(&row(first, &sim, false))?;
+        Ok(diag)
+    })?;
+    drive(sim, &plan, diag, t_setup.elapsed().as_secs_f64(), ranks)
 }
 
 /// The formats in their first order, each once.
@@ -922,19 +965,24 @@ impl Plan {
 }
 
 /// `simd-sph resume DIR`: continue the run whose checkpoint is DIR/checkpoint.bin.
+/// Every rank of a distributed run reads the checkpoint, whatever number
+/// of ranks wrote it.
 pub fn resume(
     dir: &Path,
     t_end: Option<f64>,
     max_steps: Option<u64>,
     allow_other_build: bool,
+    ranks: &Ranks,
 ) -> anyhow::Result<()> {
     let path = dir.join("checkpoint.bin");
-    let kind = checkpoint::kind(&path)?;
+    let kind = ranks.agree(checkpoint::kind(&path).map_err(anyhow::Error::from))?;
+    let notes = ranks.is_root();
     let here = match kind.value_bytes {
         4 => checkpoint::Build::current::<f32>(),
         _ => checkpoint::Build::current::<f64>(),
     };
     match checkpoint::build(&path)? {
+        None if !notes => {}
         None => eprintln!(
             "warning: checkpoint {} records no build (format 1, unknown build): the resumed \
              run is bitwise identical only if this build ({here}) wrote it",
@@ -949,17 +997,19 @@ pub fn resume(
             if !allow_other_build {
                 bail!("{what}; resume it with that build, or pass --allow-other-build");
             }
-            eprintln!("warning: {what} (--allow-other-build)");
+            if notes {
+                eprintln!("warning: {what} (--allow-other-build)");
+            }
         }
         Some(_) => {}
     }
     match (kind.value_bytes, kind.dim) {
-        (4, 1) => resume_typed::<f32, 1>(dir, t_end, max_steps),
-        (4, 2) => resume_typed::<f32, 2>(dir, t_end, max_steps),
-        (4, 3) => resume_typed::<f32, 3>(dir, t_end, max_steps),
-        (8, 1) => resume_typed::<f64, 1>(dir, t_end, max_steps),
-        (8, 2) => resume_typed::<f64, 2>(dir, t_end, max_steps),
-        (8, 3) => resume_typed::<f64, 3>(dir, t_end, max_steps),
+        (4, 1) => resume_typed::<f32, 1>(dir, t_end, max_steps, ranks),
+        (4, 2) => resume_typed::<f32, 2>(dir, t_end, max_steps, ranks),
+        (4, 3) => resume_typed::<f32, 3>(dir, t_end, max_steps, ranks),
+        (8, 1) => resume_typed::<f64, 1>(dir, t_end, max_steps, ranks),
+        (8, 2) => resume_typed::<f64, 2>(dir, t_end, max_steps, ranks),
+        (8, 3) => resume_typed::<f64, 3>(dir, t_end, max_steps, ranks),
         (b, d) => bail!(
             "checkpoint {}: unsupported {b}-byte values in {d} dimensions",
             path.display()
@@ -971,9 +1021,11 @@ fn resume_typed<T: Real, const D: usize>(
     dir: &Path,
     t_end: Option<f64>,
     max_steps: Option<u64>,
+    ranks: &Ranks,
 ) -> anyhow::Result<()> {
     let t_setup = Instant::now();
-    let (sim, text) = checkpoint::load::<T, D>(&dir.join("checkpoint.bin"))?;
+    let loaded = checkpoint::load::<T, D>(&dir.join("checkpoint.bin"));
+    let (mut sim, text) = ranks.agree(loaded.map_err(anyhow::Error::from))?;
     let mut plan = Plan::from_text(&text, dir.to_path_buf())?;
     if let Some(t) = t_end {
         plan.t_end = t;
@@ -988,29 +1040,51 @@ fn resume_typed<T: Real, const D: usize>(
     }
     // Keep the diagnostics up to the checkpoint; later rows (of the run
     // that was interrupted) are replaced by the continued run's.
-    let diag_path = dir.join("diagnostics.csv");
-    // A file from before the count columns goes on without them.
-    let old = csv::read_diagnostics_file(&diag_path)?;
-    let mut diag = DiagnosticsWriter::create_layout(&diag_path, D, old.counts)?;
-    for r in old.rows.iter().filter(|r| r.t <= sim.time) {
-        diag.write_row(r)?;
+    let diag = ranks.on_root(|| {
+        let diag_path = dir.join("diagnostics.csv");
+        // A file from before the count columns goes on without them.
+        let old = csv::read_diagnostics_file(&diag_path)?;
+        let mut diag = DiagnosticsWriter::create_layout(&diag_path, D, old.counts)?;
+        for r in old.rows.iter().filter(|r| r.t <= sim.time) {
+            diag.write_row(r)?;
+        }
+        Ok(diag)
+    })?;
+    if ranks.distributed() {
+        // Every rank read all particles: each keeps its share.
+        let all = std::mem::replace(&mut sim.particles, simd_sph::Particles::zeros(0));
+        let restored = Simulation::restore_distributed(
+            ranks.share(all),
+            sim.domain,
+            sim.config.clone(),
+            sim.time,
+            sim.steps,
+            sim.next_dt,
+            ranks.comm(),
+        );
+        let mut mine = ranks.agree(restored.map_err(anyhow::Error::from))?;
+        mine.updates = sim.updates;
+        sim = mine;
     }
-    drive(sim, &plan, diag, t_setup.elapsed().as_secs_f64())
+    drive(sim, &plan, diag, t_setup.elapsed().as_secs_f64(), ranks)
 }
 
 /// The stepping loop shared by `run` and `resume`, then the summary.
+/// Distributed: every rank steps its share; rank 0 (which alone has
+/// `diag`) writes every output from the gathered simulation.
 fn drive<T: Real, const D: usize>(
     mut sim: Simulation<T, D>,
     plan: &Plan,
-    mut diag: DiagnosticsWriter,
+    mut diag: Option<DiagnosticsWriter>,
     setup_time: f64,
+    ranks: &Ranks,
 ) -> anyhow::Result<()> {
     let t_end = plan.t_end;
     if !(t_end.is_finite() && t_end > 0.0) {
         bail!("--t-end {t_end}: the end time must be finite and positive");
     }
-    let n = sim.particles.len();
-    let bar = if plan.quiet {
+    let n = ranks.total(sim.particles.len());
+    let bar = if plan.quiet || !ranks.is_root() {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(1000)
@@ -1028,22 +1102,30 @@ fn drive<T: Real, const D: usize>(
     let mut snapshots = 0;
     let mut frames = 0;
     if plan.render_every > 0 && sim.steps == 0 {
-        write_frame(&sim, plan)?;
+        ranks.with_whole(&sim, |w| write_frame(w, plan))?;
         frames += 1;
     }
-    let mut last = sim.diagnostics();
-    // The KH mode amplitude, one row per step (DIR/kh_mode.csv).
-    let mut mode = match &plan.accuracy {
-        Some(a) => a.mode_log(&plan.out, &sim)?,
-        None => None,
+    // The KH mode amplitude, one row per step (DIR/kh_mode.csv), which
+    // needs the whole simulation every step.
+    let logs_mode = plan.accuracy.as_ref().is_some_and(|a| a.logs_mode(D));
+    // The last diagnostics (on rank 0 until a step gives them to all).
+    let (mut last, mut mode) = match ranks.with_whole(&sim, |w| {
+        let mode = match &plan.accuracy {
+            Some(a) => a.mode_log(&plan.out, w)?,
+            None => None,
+        };
+        Ok((w.diagnostics(), mode))
+    })? {
+        Some((last, mode)) => (Some(last), mode),
+        None => (None, None),
     };
     // Seconds per phase, summed over the steps of this run.
     let mut phases = [0.0f64; 4];
     let mut result = Ok(());
     while sim.time < t_end * (1.0 - 1e-12) && sim.steps < plan.max_steps {
-        match sim.step_to(t_end) {
+        match ranks.agree_lib(sim.step_to(t_end)) {
             Ok(d) => {
-                last = d;
+                last = Some(d);
                 let st = &sim.stats;
                 max_bins = max_bins.max(st.bins);
                 for (acc, t) in phases.iter_mut().zip([
@@ -1054,9 +1136,18 @@ fn drive<T: Real, const D: usize>(
                 ]) {
                     *acc += t;
                 }
-                diag.write_row(&row(&d, &sim, true))?;
-                if let Some(m) = &mut mode {
-                    m.record(sim.time, accuracy::mode_amplitude(&sim))?;
+                let mut record = |w: &Simulation<T, D>| -> anyhow::Result<()> {
+                    let diag = diag.as_mut().expect("rank 0 writes the diagnostics");
+                    diag.write_row(&row(&d, w, true))?;
+                    if let Some(m) = &mut mode {
+                        m.record(w.time, accuracy::mode_amplitude(w))?;
+                    }
+                    Ok(())
+                };
+                if logs_mode {
+                    ranks.with_whole(&sim, record)?;
+                } else {
+                    ranks.on_root(|| record(&sim))?;
                 }
             }
             Err(e) => {
@@ -1064,16 +1155,27 @@ fn drive<T: Real, const D: usize>(
                 break;
             }
         }
-        if plan.snap_every > 0 && sim.steps.is_multiple_of(plan.snap_every) {
-            write_snapshots(&sim, plan, &format!("snap_{:06}", sim.steps), &plan.formats)?;
-            snapshots += 1;
-        }
-        if plan.render_every > 0 && sim.steps.is_multiple_of(plan.render_every) {
-            write_frame(&sim, plan)?;
-            frames += 1;
-        }
-        if plan.checkpoint_every > 0 && sim.steps.is_multiple_of(plan.checkpoint_every) {
-            checkpoint::save(&plan.out.join("checkpoint.bin"), &sim, &plan.to_text())?;
+        let due = |every: u64| every > 0 && sim.steps.is_multiple_of(every);
+        let (snap, frame, save) = (
+            due(plan.snap_every),
+            due(plan.render_every),
+            due(plan.checkpoint_every),
+        );
+        if snap || frame || save {
+            ranks.with_whole(&sim, |w| {
+                if snap {
+                    write_snapshots(w, plan, &format!("snap_{:06}", w.steps), &plan.formats)?;
+                }
+                if frame {
+                    write_frame(w, plan)?;
+                }
+                if save {
+                    checkpoint::save(&plan.out.join("checkpoint.bin"), w, &plan.to_text())?;
+                }
+                Ok(())
+            })?;
+            snapshots += snap as usize;
+            frames += frame as usize;
         }
         let rate = (sim.steps - steps_before) as f64 / t_run.elapsed().as_secs_f64().max(1e-9);
         bar.set_position((sim.time / t_end * 1000.0) as u64);
@@ -1087,7 +1189,11 @@ fn drive<T: Real, const D: usize>(
     let final_path = plan.out.join("final.csv");
     let mut final_formats = vec![SnapFormat::Csv];
     final_formats.extend(plan.formats.iter().filter(|&&f| f != SnapFormat::Csv));
-    write_snapshots(&sim, plan, "final", &final_formats)?;
+    let whole = ranks.whole(&sim)?;
+    ranks.on_root(|| {
+        let w = whole.as_deref().expect("rank 0 holds the whole simulation");
+        write_snapshots(w, plan, "final", &final_formats)
+    })?;
     if let Err(e) = result {
         // What the failed step left (README: "When a step fails").
         let held = match &e {
@@ -1124,6 +1230,11 @@ fn drive<T: Real, const D: usize>(
         );
     }
 
+    // The summary: rank 0's, of the whole simulation.
+    let Some(sim) = whole.as_deref() else {
+        return Ok(());
+    };
+    let last = last.expect("rank 0 has the last diagnostics");
     let steps = sim.steps - steps_before;
     // Particles whose density and force were computed (N per global step,
     // the active ones per step with bins).
@@ -1135,8 +1246,13 @@ fn drive<T: Real, const D: usize>(
     } else {
         c.threads
     };
+    let on_ranks = if ranks.distributed() {
+        format!(" on each of {} ranks", ranks.size())
+    } else {
+        String::new()
+    };
     summary.push(format!(
-        "simd-sph run {}: {D}D, {}, SIMD {}, {threads} thread(s)",
+        "simd-sph run {}: {D}D, {}, SIMD {}, {threads} thread(s){on_ranks}",
         plan.name,
         T::NAME,
         if c.simd { "on" } else { "off" }
