@@ -48,6 +48,9 @@ enum Command {
     Plot(Box<plot::PlotArgs>),
     /// Time full steps of run problems (Sedov job, KH, uniform boxes; SIMD vs scalar, 1 vs 2 threads); --overhead: small problems' per-step cost.
     Bench(bench::BenchArgs),
+    /// Check the transport of runs on many processes (for its tests).
+    #[command(hide = true)]
+    CommCheck,
 }
 
 fn main() {
@@ -69,6 +72,7 @@ fn main() {
                 max_steps,
                 allow_other_build,
             } => run::resume(&dir, t_end, max_steps, allow_other_build, &ranks),
+            Command::CommCheck => ranks::check_transport(&ranks),
             _ if ranks.distributed() => Err(anyhow::anyhow!(
                 "only `run` and `resume` go on many processes (this is one of {} ranks): \
                  start this command without mpirun",

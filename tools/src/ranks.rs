@@ -101,11 +101,6 @@ impl Ranks {
         p
     }
 
-    /// The particle count over all ranks.
-    pub fn total(&self, n: usize) -> usize {
-        comm::sum_u64(&*self.comm, [n as u64])[0] as usize
-    }
-
     /// The same outcome on every rank (collective): `r` where every rank
     /// succeeded, else the error of the lowest rank that failed, as it is
     /// there and as "rank R: message" on the others
@@ -163,7 +158,7 @@ impl Ranks {
             return Ok(Some(Whole::Here(sim)));
         }
         let g = self.agree(sim.gathered().map_err(anyhow::Error::from))?;
-        Ok(g.map(Whole::Gathered))
+        Ok(g.filter(|_| self.is_root()).map(Whole::Gathered))
     }
 
     /// Runs `f` on rank 0 with the whole simulation ([`Ranks::whole`]) and
@@ -176,6 +171,52 @@ impl Ranks {
         let whole = self.whole(sim)?;
         self.on_root(|| f(whole.as_deref().expect("rank 0 holds the whole simulation")))
     }
+}
+
+/// `simd-sph comm-check` (hidden; for the tests of the transport): every
+/// rank gathers and exchanges bytes of known lengths and values, empty
+/// buffers and a large one among them, and checks what it got.
+pub fn check_transport(ranks: &Ranks) -> anyhow::Result<()> {
+    let comm = &*ranks.comm;
+    let (me, size) = (ranks.rank(), ranks.size());
+    let byte = |from: usize, to: usize, i: usize| (from * 31 + to * 7 + i) as u8;
+    let mut bad = Vec::new();
+    // Rank r gathers 3r bytes (none from rank 0), then 1 MiB from each.
+    for len in [|r: usize| 3 * r, |_: usize| 1 << 20] {
+        let mine: Vec<u8> = (0..len(me)).map(|i| byte(me, 0, i)).collect();
+        let all = comm.all_gather(&mine);
+        for (r, got) in all.iter().enumerate() {
+            let want: Vec<u8> = (0..len(r)).map(|i| byte(r, 0, i)).collect();
+            if *got != want {
+                bad.push(format!("all_gather: {} bytes from rank {r}", got.len()));
+            }
+        }
+    }
+    // Rank r sends (r + 2 s) % 4 bytes to rank s: some buffers are empty.
+    let len = |from: usize, to: usize| (from + 2 * to) % 4;
+    let send = (0..size)
+        .map(|to| (0..len(me, to)).map(|i| byte(me, to, i)).collect())
+        .collect();
+    let got = comm.all_to_all(send);
+    for (from, got) in got.iter().enumerate() {
+        let want: Vec<u8> = (0..len(from, me)).map(|i| byte(from, me, i)).collect();
+        if *got != want {
+            bad.push(format!("all_to_all: {} bytes from rank {from}", got.len()));
+        }
+    }
+    let r = if bad.is_empty() {
+        Ok(())
+    } else {
+        Err(anyhow::anyhow!(
+            "rank {me} received wrong data: {}",
+            bad.join(", ")
+        ))
+    };
+    ranks.agree(r)?;
+    if ranks.is_root() {
+        println!("comm-check: {size} rank(s), all_gather and all_to_all deliver every byte");
+    }
+    Ok(())
 }
 
 /// The whole simulation: the one of a single process, or a gathered copy.
@@ -213,13 +254,12 @@ mod tests {
             let s = ranks.share(p.clone());
             assert_eq!(s.id.len(), s.pos[1].len());
             assert_eq!(s.id.len(), s.step_end.len());
-            (s.id, s.mass, ranks.total(s.mass.len()))
+            (s.id, s.mass)
         });
         let ids: Vec<u64> = shares.iter().flat_map(|s| s.0.clone()).collect();
         assert_eq!(ids, p.id);
         let lens: Vec<usize> = shares.iter().map(|s| s.0.len()).collect();
         assert_eq!(lens, [3, 3, 4]);
-        assert!(shares.iter().all(|s| s.2 == n));
         assert_eq!(shares[2].1, [6.0, 7.0, 8.0, 9.0]);
     }
 }

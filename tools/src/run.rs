@@ -1083,7 +1083,6 @@ fn drive<T: Real, const D: usize>(
     if !(t_end.is_finite() && t_end > 0.0) {
         bail!("--t-end {t_end}: the end time must be finite and positive");
     }
-    let n = ranks.total(sim.particles.len());
     let bar = if plan.quiet || !ranks.is_root() {
         ProgressBar::hidden()
     } else {
@@ -1235,6 +1234,7 @@ fn drive<T: Real, const D: usize>(
         return Ok(());
     };
     let last = last.expect("rank 0 has the last diagnostics");
+    let n = sim.particles.len();
     let steps = sim.steps - steps_before;
     // Particles whose density and force were computed (N per global step,
     // the active ones per step with bins).
