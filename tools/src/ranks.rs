@@ -158,7 +158,8 @@ impl Ranks {
             return Ok(Some(Whole::Here(sim)));
         }
         let g = self.agree(sim.gathered().map_err(anyhow::Error::from))?;
-        Ok(g.filter(|_| self.is_root()).map(Whole::Gathered))
+        Ok(g.filter(|_| self.is_root())
+            .map(|s| Whole::Gathered(Box::new(s))))
     }
 
     /// Runs `f` on rank 0 with the whole simulation ([`Ranks::whole`]) and
@@ -222,7 +223,7 @@ pub fn check_transport(ranks: &Ranks) -> anyhow::Result<()> {
 /// The whole simulation: the one of a single process, or a gathered copy.
 pub enum Whole<'a, T: Real, const D: usize> {
     Here(&'a Simulation<T, D>),
-    Gathered(Simulation<T, D>),
+    Gathered(Box<Simulation<T, D>>),
 }
 
 impl<T: Real, const D: usize> Deref for Whole<'_, T, D> {

@@ -1312,12 +1312,12 @@ fn drive<T: Real, const D: usize>(
         ));
     }
     if let Some(e) = &plan.exact {
-        if let Some(line) = e.compare(&sim) {
+        if let Some(line) = e.compare(sim) {
             summary.push(format!("  {line}"));
         }
     }
     if let Some(a) = &plan.accuracy {
-        for line in a.lines(&sim, mode.as_ref()) {
+        for line in a.lines(sim, mode.as_ref()) {
             summary.push(format!("  {line}"));
         }
     }
