@@ -116,8 +116,29 @@ fn same_files(a: &Path, b: &Path, what: &str) {
     }
 }
 
+/// Asserts that directory `b` holds exactly the files of `a`, byte for byte.
+fn same_dirs(a: &Path, b: &Path, what: &str) {
+    let names = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap_or_else(|e| panic!("{}: {e}", d.display()))
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names(a), names(b), "{what}: other files than one process's");
+    for f in names(a) {
+        let (x, y) = (std::fs::read(a.join(&f)), std::fs::read(b.join(&f)));
+        assert!(
+            x.unwrap() == y.unwrap(),
+            "{what}: {f} differs from one process's"
+        );
+    }
+}
+
 /// Runs `args` (without --out) as one process and on each of [`RANKS`],
-/// and compares the files.
+/// and compares the files: final.csv and diagnostics.csv first, then
+/// every file of the output directory.
 fn same_on_every_rank_count(name: &str, args: &[&str]) {
     if !have_mpirun() {
         return;
@@ -141,6 +162,7 @@ fn same_on_every_rank_count(name: &str, args: &[&str]) {
             "{what}: one summary expected:\n{stdout}"
         );
         same_files(&one, &d, &what);
+        same_dirs(&one, &d, &what);
     }
 }
 
@@ -174,10 +196,27 @@ fn sedov_2d_is_identical_on_1_to_4_ranks() {
     same_on_every_rank_count("sedov2d", &args);
 }
 
-/// 2D Kelvin-Helmholtz: the shear moves particles from rank to rank.
+/// 2D Kelvin-Helmholtz: the shear moves particles from rank to rank. With
+/// snapshots in two formats, frames and a checkpoint, and the KH mode
+/// log of every step.
 #[test]
 fn kh_is_identical_on_1_to_4_ranks() {
-    let args = with_common(&["run", "kh", "--n", "32", "--max-steps", "40"]);
+    let args = with_common(&[
+        "run",
+        "kh",
+        "--n",
+        "32",
+        "--max-steps",
+        "40",
+        "--snap-every",
+        "10",
+        "--snap-format",
+        "csv,vtk",
+        "--render-every",
+        "20",
+        "--checkpoint-every",
+        "20",
+    ]);
     same_on_every_rank_count("kh", &args);
 }
 
