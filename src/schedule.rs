@@ -59,6 +59,8 @@ pub struct Schedule {
     /// with their memory for when it has them again.
     spare_halos: Vec<Halo>,
     spare_incoming: Vec<Vec<(u32, u32)>>,
+    /// The cells' work and chunk numbers of the last plan (scratch).
+    scratch: (Vec<u64>, Vec<u64>),
 }
 
 /// Resizes `v` to `n` through `spare`: what `v` sheds goes there, and
@@ -92,13 +94,14 @@ impl Schedule {
     /// Cuts the occupied cells of `grid` (for `n` particles) into chunks and
     /// finds their halos.
     pub fn plan<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, n: usize) {
-        let costs: Vec<u64> = (0..grid.occupied.len())
-            .map(|p| cell_cost(grid, p))
-            .collect();
+        // Kept between plans, so a step allocates nothing.
+        let (mut costs, mut ids) = std::mem::take(&mut self.scratch);
+        costs.clear();
+        costs.extend((0..grid.occupied.len()).map(|p| cell_cost(grid, p)));
         let total: u64 = costs.iter().sum();
-        let mut ids = Vec::with_capacity(costs.len());
         chunk_ids(&costs, 0, total, self.chunk_count(n as u64), &mut ids);
         self.plan_from_ids(grid, &ids);
+        self.scratch = (costs, ids);
     }
 
     /// The number of chunks the work of `n` particles (over all ranks) is

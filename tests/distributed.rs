@@ -115,3 +115,62 @@ fn kelvin_helmholtz_2d_is_the_same_on_any_number_of_ranks() {
 fn sedov_3d_is_the_same_on_any_number_of_ranks() {
     same_on_ranks::<f64, 3>(Problem::Sedov, 12, 6);
 }
+
+/// A bad particle held by one rank only (at the start), and a value made
+/// NaN on one rank between steps: every rank stops, the failing rank with
+/// its error and the others with it as `Error::OnRank`.
+#[test]
+fn a_failure_on_one_rank_stops_every_rank_with_its_message() {
+    use simd_sph::Error;
+    let o = ProblemOptions {
+        n: Some(24),
+        ..Default::default()
+    };
+    let s = setup::<f64, 2>(Problem::Kh, &o).unwrap();
+    let mut config = Config::new(2, s.gamma);
+    config.threads = 1;
+    let ranks = 3;
+    let mut bad = s.particles.clone();
+    let victim = bad.len() * 2 / 3 + 5; // in rank 2's share
+    bad.mass[victim] = -1.0;
+    let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
+        let r = comm.rank();
+        Simulation::new_distributed(share(&bad, r, ranks), s.domain, config.clone(), comm).err()
+    });
+    let check = |out: &[Option<Error>], culprit: usize, mine: &dyn Fn(&Error) -> bool| {
+        let own = out[culprit].as_ref().expect("the failing rank fails");
+        assert!(mine(own), "rank {culprit}: {own:?}");
+        for (r, e) in out.iter().enumerate().filter(|&(r, _)| r != culprit) {
+            match e {
+                Some(Error::OnRank { rank, message }) => {
+                    assert_eq!((*rank, message), (culprit, &own.to_string()), "rank {r}")
+                }
+                other => panic!("rank {r} should stop with rank {culprit}'s error: {other:?}"),
+            }
+        }
+    };
+    let id = victim as u64;
+    check(
+        &out,
+        2,
+        &|e| matches!(e, Error::InvalidValue { id: i, field: "mass", .. } if *i == id),
+    );
+    let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
+        let r = comm.rank();
+        let mut sim = Simulation::new_distributed(
+            share(&s.particles, r, ranks),
+            s.domain,
+            config.clone(),
+            comm,
+        )
+        .unwrap();
+        sim.step().unwrap();
+        if r == 1 {
+            sim.particles.vel[0][3] = f64::NAN;
+        }
+        sim.step().err()
+    });
+    check(&out, 1, &|e| {
+        matches!(e, Error::NonFinite { field: "vx", .. })
+    });
+}

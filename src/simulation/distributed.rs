@@ -257,8 +257,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if comm.size() == 1 {
             return Self::new(particles, domain, config);
         }
-        let c = comm.clone();
-        comm::agree(&*c, Self::new_on_ranks(particles, domain, config, comm))
+        // Every fallible piece inside is agreed on where it happens.
+        Self::new_on_ranks(particles, domain, config, comm)
     }
 
     fn new_on_ranks(

@@ -1229,6 +1229,21 @@ fn drive<T: Real, const D: usize>(
         );
     }
 
+    // The halo over all ranks (collective): ghosts per owned particle,
+    // bytes sent per particle and force computation, time in exchanges.
+    let halo = sim.halo_stats().map(|h| {
+        let c = ranks.comm();
+        // Both summed over ranks and force computations.
+        let [owned, ghosts, bytes] =
+            simd_sph::comm::sum_u64(&*c, [h.owned, h.ghosts, h.bytes_sent]);
+        let [seconds] = simd_sph::comm::max_f64(&*c, [h.seconds]);
+        format!(
+            "  halo               {:.3} ghosts per owned particle, {:.0} B sent per particle \
+             per force computation, {seconds:.3} s of {wall:.3} s in exchanges (slowest rank)",
+            ghosts as f64 / owned.max(1) as f64,
+            bytes as f64 / owned.max(1) as f64,
+        )
+    });
     // The summary: rank 0's, of the whole simulation.
     let Some(sim) = whole.as_deref() else {
         return Ok(());
@@ -1260,6 +1275,9 @@ fn drive<T: Real, const D: usize>(
     summary.push(format!("  scheme             {}", describe_scheme(c)));
     summary.push(format!("  time steps         {}", describe_timestep(c)));
     summary.push(format!("  particles          {n}"));
+    if let Some(h) = halo {
+        summary.push(h);
+    }
     summary.push(format!(
         "  steps              {steps}   (t = {:.6}, last dt = {:.3e})",
         sim.time, last.dt
