@@ -689,7 +689,11 @@ impl<T: Real> Engine<T> {
                     if sched.chunk_of_cell[nb] == x as u32 {
                         t.offset = t.start - base;
                     } else {
-                        let i = halo.cells.binary_search(&(nb as u32)).unwrap();
+                        let key = crate::schedule::cell_key(grid, nb as u32);
+                        let i = halo
+                            .cells
+                            .binary_search_by_key(&key, |&c| crate::schedule::cell_key(grid, c))
+                            .unwrap();
                         (t.own, t.offset) = (false, halo.offset[i] as usize);
                     }
                 }

@@ -25,7 +25,7 @@ pub const DEFAULT_CHUNK_PARTICLES: usize = 1024;
 /// The halo of one chunk: cells of other chunks its half stencils reach.
 #[derive(Debug, Clone, Default)]
 pub struct Halo {
-    /// Linear cell indices, ascending.
+    /// Linear cell indices, in Morton order ([`cell_key`] ascending).
     pub cells: Vec<u32>,
     /// Start of each cell's particles in the halo buffer; one entry more
     /// than `cells` (the last is the total).
@@ -152,7 +152,11 @@ impl Schedule {
                     }
                 }
             }
-            h.cells.sort_unstable();
+            // In Morton order: cells whose keys follow each other are then
+            // next to each other in the buffer whichever other cells the
+            // halo holds, so the engine joins them the same way in every
+            // window of the run (a rank sees only part of some chunks).
+            h.cells.sort_unstable_by_key(|&c| cell_key(grid, c));
             h.cells.dedup();
             h.offset.clear();
             let mut total = 0u32;
@@ -173,6 +177,12 @@ impl Schedule {
             }
         }
     }
+}
+
+/// The Morton key of linear cell `c` of `grid`.
+#[inline]
+pub fn cell_key<T: Real, const D: usize>(grid: &CellGrid<T, D>, c: u32) -> u64 {
+    crate::morton::key(grid.coords(c as usize))
 }
 
 /// Work of occupied cell `p` of `grid`: its particles times the

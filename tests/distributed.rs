@@ -45,7 +45,13 @@ fn assert_bitwise<T: Real, const D: usize>(
 /// `steps` steps of `problem` (`side` particles along x) in one process and on 1..=4 ranks: every
 /// field of every particle, the diagnostics, time and counters agree bit
 /// for bit.
-fn same_on_ranks<T: Real, const D: usize>(problem: Problem, side: usize, steps: usize) {
+fn same_on_ranks<T: Real, const D: usize>(
+    problem: Problem,
+    side: usize,
+    steps: usize,
+    scheme: &str,
+    ranks: &[usize],
+) {
     let o = ProblemOptions {
         n: Some(side),
         ..Default::default()
@@ -54,9 +60,10 @@ fn same_on_ranks<T: Real, const D: usize>(problem: Problem, side: usize, steps: 
     let mut config = Config::new(D, s.gamma);
     config.timestep = TimeStepping::Global;
     config.threads = 1;
+    simd_sph::options::set(&mut config, "scheme", scheme).unwrap();
     let mut serial = Simulation::new(s.particles.clone(), s.domain, config.clone()).unwrap();
     let want: Vec<Diagnostics<D>> = (0..steps).map(|_| serial.step().unwrap()).collect();
-    for ranks in 1..=4 {
+    for &ranks in ranks {
         let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
             let r = comm.rank();
             let mut sim = Simulation::new_distributed(
@@ -72,7 +79,14 @@ fn same_on_ranks<T: Real, const D: usize>(problem: Problem, side: usize, steps: 
         });
         for (r, (diags, whole, time, updates, halo)) in out.into_iter().enumerate() {
             let what = format!("{problem} {D}D on {ranks} ranks, rank {r}");
-            assert_eq!(diags, want, "{what}: diagnostics");
+            if let Some(k) = (0..steps).find(|&k| diags[k] != want[k]) {
+                panic!(
+                    "{what}: step {}: diagnostics {:?} vs {:?}",
+                    k + 1,
+                    diags[k],
+                    want[k]
+                );
+            }
             assert_eq!((time, updates), (serial.time, serial.updates), "{what}");
             if ranks > 1 && problem == Problem::Kh {
                 let h = halo.expect("halo counters");
@@ -103,17 +117,27 @@ fn same_on_ranks<T: Real, const D: usize>(problem: Problem, side: usize, steps: 
 
 #[test]
 fn sedov_2d_is_the_same_on_any_number_of_ranks() {
-    same_on_ranks::<f64, 2>(Problem::Sedov, 32, 12);
+    same_on_ranks::<f64, 2>(Problem::Sedov, 32, 12, "seed", &[1, 2, 3, 4]);
+}
+
+/// The README's blast (128^2, f32, the command line's scheme) for 770
+/// steps on 2 ranks: long enough for the blast to cross the ranks'
+/// boundary (chunks cut by it, particles changing rank, rebalances).
+/// This run found that the halo buffers must be in Morton order (with
+/// linear order its step 763 differed in the last bit of two densities).
+#[test]
+fn a_long_sedov_run_is_the_same_on_any_number_of_ranks() {
+    same_on_ranks::<f32, 2>(Problem::Sedov, 128, 770, "recommended", &[2]);
 }
 
 #[test]
 fn kelvin_helmholtz_2d_is_the_same_on_any_number_of_ranks() {
-    same_on_ranks::<f32, 2>(Problem::Kh, 32, 15);
+    same_on_ranks::<f32, 2>(Problem::Kh, 32, 15, "recommended", &[1, 2, 3, 4]);
 }
 
 #[test]
 fn sedov_3d_is_the_same_on_any_number_of_ranks() {
-    same_on_ranks::<f64, 3>(Problem::Sedov, 12, 6);
+    same_on_ranks::<f64, 3>(Problem::Sedov, 12, 6, "seed", &[1, 2, 3, 4]);
 }
 
 /// A bad particle held by one rank only (at the start), and a value made
