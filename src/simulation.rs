@@ -303,20 +303,38 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // unit below it (crate::sums): exact integer sums, so their bits do
         // not depend on the order of the particles or on how many ranks
         // hold them.
-        let mut canary = 0.0;
-        let mut max = [0.0f64; SLOTS];
-        for i in 0..p.len() {
-            canary += p.h[i].to_f64() + p.rho[i].to_f64();
+        // In parallel: maxima and integer sums combine exactly in any
+        // order (the canary only has to stay finite).
+        let first = |i: usize| -> (f64, [f64; SLOTS]) {
+            let mut canary = p.h[i].to_f64() + p.rho[i].to_f64();
             for k in 0..D {
                 canary += p.pos[k][i].to_f64();
             }
-            for (m, t) in max.iter_mut().zip(terms(i)) {
-                *m = m.max(t.abs());
-                if !t.is_finite() {
-                    *m = f64::NAN;
-                }
+            let mut m = [0.0f64; SLOTS];
+            for (m, t) in m.iter_mut().zip(terms(i)) {
+                *m = if t.is_finite() { t.abs() } else { f64::NAN };
             }
-        }
+            (canary, m)
+        };
+        let larger = |a: (f64, [f64; SLOTS]), b: (f64, [f64; SLOTS])| {
+            let mut m = a.1;
+            for (x, y) in m.iter_mut().zip(b.1) {
+                // NaN (a non-finite term) wins.
+                *x = if x.is_nan() || y.is_nan() {
+                    f64::NAN
+                } else {
+                    x.max(y)
+                };
+            }
+            (a.0 + b.0, m)
+        };
+        let (mut canary, mut max) = in_pool(&self.pool, || {
+            (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(first)
+                .reduce(|| (0.0, [0.0; SLOTS]), larger)
+        });
         let comm = self.comm();
         if let Some(c) = comm {
             max = crate::comm::max_f64(c, max);
@@ -327,12 +345,19 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             };
         }
         let unit = max.map(crate::sums::unit_exponent);
-        let mut fixed = [0i128; SLOTS];
-        for i in 0..p.len() {
-            for ((f, t), &e) in fixed.iter_mut().zip(terms(i)).zip(&unit) {
-                *f += crate::sums::to_fixed(t, e);
-            }
-        }
+        let mut fixed = in_pool(&self.pool, || {
+            (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|i| {
+                    let t = terms(i);
+                    std::array::from_fn(|k| crate::sums::to_fixed(t[k], unit[k]))
+                })
+                .reduce(
+                    || [0i128; SLOTS],
+                    |a, b| std::array::from_fn(|k| a[k] + b[k]),
+                )
+        });
         if let Some(c) = comm {
             let all = crate::comm::gather_values(c, &fixed);
             fixed = std::array::from_fn(|k| all.iter().map(|r| r[k]).sum());

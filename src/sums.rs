@@ -17,11 +17,33 @@ pub fn unit_exponent(max_abs: f64) -> i32 {
     e + HEADROOM - 126
 }
 
-/// `x` in units of 2^e, rounded to the nearest integer (the scaling by a
-/// power of two is exact; the rounding drops what lies below the unit).
+/// `x` in units of 2^e, truncated toward zero (what lies below the unit is
+/// dropped; the same for a term whichever order it is summed in). From
+/// the bits: the 53-bit significand shifted into place, no float-to-i128
+/// library call. `x` must be below 2^(e + 126) in magnitude.
 #[inline]
 pub fn to_fixed(x: f64, e: i32) -> i128 {
-    (x * pow2(-e)).round() as i128
+    let bits = x.to_bits();
+    let exp = ((bits >> 52) & 0x7ff) as i32;
+    if exp == 0 {
+        // Zero or subnormal: below any unit the sums use.
+        return 0;
+    }
+    let m = ((bits & ((1u64 << 52) - 1)) | (1u64 << 52)) as i128;
+    // x = m 2^(exp - 1075) = (m 2^(exp - 1075 - e)) units.
+    let shift = exp - 1075 - e;
+    let v = if shift >= 0 {
+        m << shift.min(126)
+    } else if shift > -64 {
+        m >> -shift
+    } else {
+        0
+    };
+    if bits >> 63 == 1 {
+        -v
+    } else {
+        v
+    }
 }
 
 /// A fixed-point sum back as a number (one rounding).
