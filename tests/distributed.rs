@@ -24,6 +24,17 @@ fn share<T: Real, const D: usize>(p: &Particles<T, D>, r: usize, ranks: usize) -
     s
 }
 
+/// This rank's simulation of `p`: its share, over `comm`.
+fn on_rank<T: Real, const D: usize>(
+    p: &Particles<T, D>,
+    domain: simd_sph::Domain<T, D>,
+    config: &Config,
+    comm: Arc<dyn Comm>,
+) -> simd_sph::Result<Simulation<T, D>> {
+    let (r, ranks) = (comm.rank(), comm.size());
+    Simulation::new_distributed(share(p, r, ranks), domain, config.clone(), comm)
+}
+
 fn assert_bitwise<T: Real, const D: usize>(
     what: &str,
     got: &Particles<T, D>,
@@ -65,14 +76,7 @@ fn same_on_ranks<T: Real, const D: usize>(
     let want: Vec<Diagnostics<D>> = (0..steps).map(|_| serial.step().unwrap()).collect();
     for &ranks in ranks {
         let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
-            let r = comm.rank();
-            let mut sim = Simulation::new_distributed(
-                share(&s.particles, r, ranks),
-                s.domain,
-                config.clone(),
-                comm,
-            )
-            .unwrap();
+            let mut sim = on_rank(&s.particles, s.domain, &config, comm).unwrap();
             let diags: Vec<Diagnostics<D>> = (0..steps).map(|_| sim.step().unwrap()).collect();
             let whole = sim.gathered().unwrap();
             (diags, whole, sim.time, sim.updates, sim.halo_stats())
@@ -158,8 +162,7 @@ fn a_failure_on_one_rank_stops_every_rank_with_its_message() {
     let victim = bad.len() * 2 / 3 + 5; // in rank 2's share
     bad.mass[victim] = -1.0;
     let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
-        let r = comm.rank();
-        Simulation::new_distributed(share(&bad, r, ranks), s.domain, config.clone(), comm).err()
+        on_rank(&bad, s.domain, &config, comm).err()
     });
     let check = |out: &[Option<Error>], culprit: usize, mine: &dyn Fn(&Error) -> bool| {
         let own = out[culprit].as_ref().expect("the failing rank fails");
@@ -181,13 +184,7 @@ fn a_failure_on_one_rank_stops_every_rank_with_its_message() {
     );
     let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
         let r = comm.rank();
-        let mut sim = Simulation::new_distributed(
-            share(&s.particles, r, ranks),
-            s.domain,
-            config.clone(),
-            comm,
-        )
-        .unwrap();
+        let mut sim = on_rank(&s.particles, s.domain, &config, comm).unwrap();
         sim.step().unwrap();
         if r == 1 {
             sim.particles.vel[0][3] = f64::NAN;
