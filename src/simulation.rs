@@ -615,14 +615,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let pool = std::mem::replace(&mut self.pool, Pool::Inline);
         let small = self.particles.len() < SMALL_SYSTEM;
         let here = if small { &Pool::Caller } else { &pool };
-        let result = in_pool(here, || match how {
-            Advance::Global { dt } => self.advance(dt),
-            Advance::Bins { t_max } => self.advance_bins(t_max),
+        // The diagnostics too, inside the pool (its parallel sums then
+        // hand no job to it from outside).
+        let result = in_pool(here, || {
+            match how {
+                Advance::Global { dt } => self.advance(dt),
+                Advance::Bins { t_max } => self.advance_bins(t_max),
+            }?;
+            Ok(self.diagnostics_and_canary())
         });
         self.pool = pool;
-        result?;
+        let (mut d, canary) = result?;
         let dt = self.time - before;
-        let (mut d, canary) = self.diagnostics_and_canary();
         if !(canary.is_finite() && d.total.is_finite()) {
             match self.comm() {
                 Some(c) => crate::comm::agree(c, self.check_finite(self.steps))?,
