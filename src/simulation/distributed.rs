@@ -596,10 +596,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let mut from = vec![me as u32; n_own];
         for (r, m) in got.iter().enumerate() {
             if r != me {
-                let before = p.len();
                 unpack_append(p, m);
                 from.resize(p.len(), r as u32);
-                debug_assert!(p.len() >= before);
             }
         }
         // The Morton order of owned and ghost cells (each cell comes whole
@@ -654,10 +652,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let grid = &self.grid;
         let owned = d.owned.clone().expect("ghosts placed");
         let cells = grid.occupied.len();
-        let is_owned =
-            |p: usize| owned.contains(&(grid.cell_start[grid.occupied[p] as usize] as usize));
-        let mine: Vec<usize> = (0..cells).filter(|&p| is_owned(p)).collect();
-        let costs: Vec<u64> = mine.iter().map(|&p| cell_cost(grid, p)).collect();
+        let (mine, costs) = owned_cells(grid, &owned);
         let (before, total) = comm::exscan_u64(&*c, costs.iter().sum());
         let chunks = self.engine.schedule.chunk_count(d.n_global);
         let mut ids = Vec::new();
@@ -719,12 +714,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
 
     /// The pair-test work of the owned cells (the chunks' measure).
     fn owned_work(&self) -> u64 {
-        let grid = &self.grid;
-        let owned = self.owned();
-        (0..grid.occupied.len())
-            .filter(|&p| owned.contains(&(grid.cell_start[grid.occupied[p] as usize] as usize)))
-            .map(|p| cell_cost(grid, p))
-            .sum()
+        owned_cells(&self.grid, &self.owned()).1.iter().sum()
     }
 
     /// Splitters that give every rank an equal share of the work: rank b
@@ -735,11 +725,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let c = &*d.comm;
         let ranks = c.size();
         let grid = &self.grid;
-        let owned = self.owned();
-        let mine: Vec<usize> = (0..grid.occupied.len())
-            .filter(|&p| owned.contains(&(grid.cell_start[grid.occupied[p] as usize] as usize)))
-            .collect();
-        let costs: Vec<u64> = mine.iter().map(|&p| cell_cost(grid, p)).collect();
+        let (mine, costs) = owned_cells(grid, &self.owned());
         let (before, total) = comm::exscan_u64(c, costs.iter().sum());
         let mut proposal = vec![u64::MAX; ranks - 1];
         let mut done = before;
@@ -859,6 +845,19 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
         }
     }
+}
+
+/// The occupied cells (positions in `grid.occupied`) whose particles lie
+/// in `owned`, and their work (the chunks' measure).
+fn owned_cells<T: Real, const D: usize>(
+    grid: &CellGrid<T, D>,
+    owned: &Range<usize>,
+) -> (Vec<usize>, Vec<u64>) {
+    let mine: Vec<usize> = (0..grid.occupied.len())
+        .filter(|&p| owned.contains(&(grid.cell_start[grid.occupied[p] as usize] as usize)))
+        .collect();
+    let costs = mine.iter().map(|&p| cell_cost(grid, p)).collect();
+    (mine, costs)
 }
 
 /// Refuses what does not run on several ranks yet.
