@@ -625,6 +625,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             Ok(self.diagnostics_and_canary())
         });
         self.pool = pool;
+        if result.is_err() {
+            // A step that failed on some rank may hold ghosts still: the
+            // particles kept are the owned ones.
+            self.drop_ghosts_if_held();
+        }
         let (mut d, canary) = result?;
         let dt = self.time - before;
         if !(canary.is_finite() && d.total.is_finite()) {
@@ -649,10 +654,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.drift1(dt);
         self.calc_forces(dt)?;
         let kicked = self.kick(dt);
-        match self.comm() {
-            Some(c) => crate::comm::agree(c, kicked)?,
-            None => kicked?,
-        }
+        self.agreed(kicked)?;
         self.drift2(dt);
         self.time += dt;
         self.steps += 1;
@@ -667,9 +669,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// step ends there, kicks them to the end of their step and (unless the
     /// block ends) into their next one.
     fn advance_bins(&mut self, t_max: f64) -> Result<()> {
-        if !self.canary().is_finite() {
-            self.check_finite(self.steps + 1)?;
-        }
+        self.check_canary(self.steps + 1)?;
         if self.block.is_none() {
             self.open_block(t_max)?;
         }
@@ -692,30 +692,34 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         let now = block.tick;
         let next = self.next_end();
-        let p = &self.particles;
-        if let Some(i) = (next <= now || next > TICKS)
-            .then(|| p.step_end.iter().position(|&e| e == next))
-            .flatten()
-        {
-            return Err(Error::InvalidValue {
-                id: p.id[i],
-                index: i,
-                field: "step_end",
-                value: next as f64,
-                expected: "a tick after the block's current one and within the block",
-            });
+        if next <= now || next > TICKS {
+            let p = &self.particles;
+            let bad = match p.step_end.iter().position(|&e| e == next) {
+                Some(i) => Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "step_end",
+                    value: next as f64,
+                    expected: "a tick after the block's current one and within the block",
+                }),
+                None => Ok(()),
+            };
+            self.agreed(bad)?;
         }
         self.drift_bins(&block, now, next);
         block.tick = next;
         self.block = Some(block);
         self.time = block.time_at(next);
+        // In a distributed run the ghosts stay to the end of the limiter.
         self.calc_forces(0.0)?;
-        self.kick_active(&block, Kick::Close)?;
+        let kicked = self.kick_active(&block, Kick::Close);
+        self.agreed(kicked)?;
         self.steps += 1;
-        self.updates += self.updating.len() as u64;
+        self.updates += self.stats.active as u64;
         if next == TICKS || cut == Some(next) {
             // The block ends (or was cut to end here): every particle
             // finished its step here.
+            self.drop_ghosts_keeping_steps();
             debug_assert_eq!(self.updating.len(), self.particles.len());
             if cut == Some(next) {
                 // On t_max exactly (the tick is within len/2^41 of it).
@@ -727,7 +731,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             return Ok(());
         }
         self.next_steps(&block)?;
-        self.kick_active(&block, Kick::Open)?;
+        self.drop_ghosts_keeping_steps();
+        let kicked = self.kick_active(&block, Kick::Open);
+        self.agreed(kicked)?;
         self.wake_up(&block);
         self.stats.bins = self.count_bins(Some(&block));
         let first = self.next_end();
@@ -745,9 +751,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // The scratch is taken out while the steps are set (and dropped on
         // an error).
         let mut dts = std::mem::take(&mut self.dts);
-        self.particle_dts(&mut dts)?;
-        let longest = dts.iter().copied().fold(0.0, f64::max);
-        let shortest = dts.iter().copied().fold(f64::INFINITY, f64::min);
+        let got = self.particle_dts(&mut dts);
+        self.agreed(got)?;
+        let mut longest = dts.iter().copied().fold(0.0, f64::max);
+        let mut shortest = dts.iter().copied().fold(f64::INFINITY, f64::min);
+        if let Some(c) = self.comm() {
+            [shortest, longest] = crate::comm::min_f64(c, [shortest, -longest]);
+            longest = -longest;
+        }
         // The shortest step times a power of two: the particles that set
         // the pace lose nothing to the rounding (a uniform flow steps as
         // with one global step).
@@ -773,10 +784,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             tick: 0,
         };
         self.span.clear();
+        let mut too_short = Ok(());
         for (i, &dt) in dts.iter().enumerate() {
             let Some(s) = timebins::ticks_for(len, dt) else {
                 let p = &self.particles;
-                return Err(Error::InvalidValue {
+                too_short = Err(Error::InvalidValue {
                     id: p.id[i],
                     index: i,
                     field: "dt",
@@ -784,35 +796,53 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     expected: "at least 2^-40 of the longest step (a deeper hierarchy of \
                                time bins than the integer timeline holds)",
                 });
+                break;
             };
             self.span.push(s);
         }
+        self.agreed(too_short)?;
         self.updating.clear();
         self.updating.extend(0..n as u32);
-        if self.span.iter().all(|&s| s == self.span[0]) {
+        let lo = self.span.iter().copied().min().unwrap_or(u64::MAX) as f64;
+        let hi = self.span.iter().copied().max().unwrap_or(0) as f64;
+        let uniform = match self.comm() {
+            Some(c) => {
+                let [lo, neg_hi] = crate::comm::min_f64(c, [lo, -hi]);
+                lo == -neg_hi
+            }
+            None => lo == hi,
+        };
+        if uniform {
             // One step for all: nothing to limit (a uniform flow).
             self.new_steps.clone_from(&self.span);
         } else {
             // The limiter's neighbours (the grid of the last step is gone
             // after a restore, or stale if the caller moved particles); the
-            // sort may reorder the particles, and their steps with them.
+            // sort may reorder the particles, and their steps with them (a
+            // distributed run holds the ghosts meanwhile).
             self.rebuild_grid()?;
-            self.particle_dts(&mut dts)?;
+            let got = self.particle_dts(&mut dts);
+            self.agreed(got)?;
             self.span.clear();
             self.span.extend(
                 dts.iter()
                     .map(|&dt| timebins::ticks_for(len, dt).unwrap_or(1)),
             );
+            self.updating.clear();
+            self.updating
+                .extend(self.owned().start as u32..self.owned().end as u32);
             self.limit_steps();
         }
         let p = &mut self.particles;
-        for (i, &s) in self.new_steps.iter().enumerate() {
-            p.step_begin[i] = 0;
-            p.step_end[i] = s;
+        for (&i, &s) in self.updating.iter().zip(&self.new_steps) {
+            p.step_begin[i as usize] = 0;
+            p.step_end[i as usize] = s;
         }
+        self.drop_ghosts_keeping_steps();
         self.block = Some(block);
         self.dts = dts;
-        self.kick_active(&block, Kick::Open)
+        let kicked = self.kick_active(&block, Kick::Open);
+        self.agreed(kicked)
     }
 
     /// Each particle's own step: the Courant condition on its signal
@@ -864,6 +894,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // one). A round's wake-ups are kept: its steps are never shorter
         // than the final ones, so whom it wakes the final steps wake too.
         for _ in 0..=64 {
+            if self.dist.is_some() {
+                // The ghosts' steps as their owners have them this round.
+                let mut span = std::mem::take(&mut self.span);
+                self.ghost_values(&mut span);
+                self.span = span;
+            }
             timebins::cell_spans(&self.grid, &self.span, &mut self.cell_span);
             let p = &self.particles;
             let (grid, span, cell_span, list, steps, wake, woke) = (
@@ -890,6 +926,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 changed |= s != *old;
                 *old = s;
             }
+            if let Some(c) = self.comm() {
+                changed = crate::comm::any(c, changed);
+            }
             if !changed {
                 break;
             }
@@ -906,11 +945,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.span.clear();
         self.span
             .extend(p.step_begin.iter().zip(&p.step_end).map(|(b, e)| e - b));
+        let mut bad = Ok(());
         for &i in &self.updating {
             let i = i as usize;
             let dt = particle_dt(p, i, cfl, evolves);
             let Some(s) = timebins::ticks_for(block.len, dt) else {
-                return Err(Error::InvalidValue {
+                bad = Err(Error::InvalidValue {
                     id: p.id[i],
                     index: i,
                     field: "dt",
@@ -918,10 +958,16 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     expected: "finite, positive and at least 2^-40 of the block \
                                (a deeper hierarchy than the integer timeline holds)",
                 });
+                break;
             };
             self.span[i] = s.min(longest);
         }
+        self.agreed(bad)?;
         self.limit_steps();
+        if self.dist.is_some() {
+            // Ghosts woken here are woken by their owners.
+            self.send_wakes_home();
+        }
         let p = &mut self.particles;
         for (j, &i) in self.updating.iter().enumerate() {
             let i = i as usize;
@@ -937,10 +983,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// kick (and of the drift with it) for the time they will not run is
     /// taken back.
     fn wake_up(&mut self, block: &Block) {
+        // The next end over all ranks: a collective, so every rank takes it.
+        let first = self.dist.is_some().then(|| self.next_end());
         if !self.woke.swap(false, Ordering::Relaxed) {
             return;
         }
-        let first = self.next_end();
+        let first = first.unwrap_or_else(|| self.next_end());
         for i in 0..self.particles.len() {
             if self.wake[i].swap(false, Ordering::Relaxed) && self.particles.step_end[i] > first {
                 self.cut_step(block, i, first);
@@ -972,13 +1020,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// The next tick at which some particle's step ends (with bins).
     fn next_end(&self) -> u64 {
         let end = &self.particles.step_end;
-        in_pool(&self.pool, || {
+        let mine = in_pool(&self.pool, || {
             end.par_iter()
                 .with_min_len(MIN_LEN)
                 .copied()
                 .min()
                 .unwrap_or(TICKS)
-        })
+        });
+        match self.comm() {
+            // Ticks are below 2^53: exact as f64.
+            Some(c) => crate::comm::min_f64(c, [mine as f64])[0] as u64,
+            None => mine,
+        }
     }
 
     /// The number of distinct step lengths in use (with bins).
@@ -994,6 +1047,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 .map(|(b, e)| 1u64 << (63 - (e - b).max(1).leading_zeros()))
                 .reduce(|| 0, |x, y| x | y)
         });
+        let used = match self.comm() {
+            Some(c) => crate::comm::gather_values(c, &[used])
+                .iter()
+                .fold(0, |all, r| all | r[0]),
+            None => used,
+        };
         used.count_ones() as usize
     }
 
@@ -1264,7 +1323,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // of them evaluated from both sides, which gives exactly opposite
         // forces: the pair formula is symmetric in its operations), or,
         // where most are updated, the symmetric pass into scratch outputs.
-        let everybody = !self.partial || 2 * self.updating.len() > p.len();
+        let everybody = !self.partial || 2 * self.stats.active > self.n_total();
         if !everybody {
             let start = Instant::now();
             self.grid.build_full_links();
@@ -1325,7 +1384,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 .iter_mut()
                 .for_each(|x| *x = T::splat(Default::default()));
         }
-        if self.dist.is_some() {
+        if self.dist.is_some() && self.block.is_none() {
+            // With bins the limiter needs them still (`advance_bins`).
             self.drop_ghosts();
         }
         debug_assert_eq!(<ForceSums<T, D> as Accum<T>>::LEN, D + 3);
@@ -1658,14 +1718,16 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // Where most particles are updated, one symmetric pass serves all
         // and refreshes every inactive one; else gathers over the updated
         // ones and the inactive ones near them.
-        let symmetric = !partial || 2 * self.updating.len() > n;
+        let symmetric = !partial || 2 * self.stats.active > n;
         if partial {
             if symmetric {
                 let tick = self.block.map_or(u64::MAX, |b| b.tick);
                 let end = &self.particles.step_end;
+                let owned = self.owned();
                 self.ring.clear();
-                self.ring
-                    .extend((0..n as u32).filter(|&i| end[i as usize] != tick));
+                self.ring.extend(
+                    (owned.start as u32..owned.end as u32).filter(|&i| end[i as usize] != tick),
+                );
             } else {
                 self.refresh_neighbours_density();
             }
@@ -1820,23 +1882,23 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// The particles this step updates: with bins those whose step ends at
     /// the block's tick, otherwise all (after the sort: in its order).
     fn select_updating(&mut self) {
-        let n = self.particles.len();
+        let owned = self.owned();
+        let owned = owned.start as u32..owned.end as u32;
         self.updating.clear();
         match self.block {
             Some(b) => {
                 let end = &self.particles.step_end;
                 self.updating
-                    .extend((0..n as u32).filter(|&i| end[i as usize] == b.tick));
+                    .extend(owned.filter(|&i| end[i as usize] == b.tick));
             }
-            None => self
-                .updating
-                .extend(self.owned().start as u32..self.owned().end as u32),
+            None => self.updating.extend(owned),
         }
-        self.partial = self.updating.len() < self.owned().len();
         self.stats.active = match self.comm() {
             Some(c) => crate::comm::sum_u64(c, [self.updating.len() as u64])[0] as usize,
             None => self.updating.len(),
         };
+        // Over all ranks: every rank takes the single process's passes.
+        self.partial = self.stats.active < self.n_total();
     }
 
     /// With bins, the inactive particles near the updated ones: those in
@@ -1845,6 +1907,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     fn select_ring(&mut self) {
         let start = Instant::now();
         self.grid.build_full_links();
+        let owned = self.owned();
         let grid = &self.grid;
         let cells = grid.cell_start.len();
         let marks = &mut self.cell_mark;
@@ -1853,21 +1916,33 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         for &i in &self.updating {
             marks[grid.cell_of[i as usize] as usize] = 1;
         }
+        let p = &self.particles;
+        let tick = self.block.map_or(u64::MAX, |b| b.tick);
+        // The ghosts updated by their owners mark their cells too: an owned
+        // particle next to them is in the ring as in one process.
+        for i in (0..owned.start).chain(owned.end..p.len()) {
+            if p.step_end[i] == tick {
+                marks[grid.cell_of[i] as usize] = 1;
+            }
+        }
         for (p, &c) in grid.occupied.iter().enumerate() {
             if marks[c as usize] == 1 {
                 for l in grid.full(p) {
+                    // A cell of updated particles keeps its 1: its own
+                    // neighbours are marked when the loop reaches it.
                     let m = &mut marks[l.cell as usize];
-                    *m = (*m).max(2);
+                    if *m == 0 {
+                        *m = 2;
+                    }
                 }
             }
         }
-        let p = &self.particles;
-        let tick = self.block.map_or(u64::MAX, |b| b.tick);
         self.ring.clear();
-        self.ring.extend((0..p.len() as u32).filter(|&i| {
-            let i = i as usize;
-            marks[grid.cell_of[i] as usize] != 0 && p.step_end[i] != tick
-        }));
+        self.ring
+            .extend((owned.start as u32..owned.end as u32).filter(|&i| {
+                let i = i as usize;
+                marks[grid.cell_of[i] as usize] != 0 && p.step_end[i] != tick
+            }));
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
     }
 

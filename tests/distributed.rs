@@ -7,6 +7,7 @@ use simd_sph::comm::{on_threads, Comm};
 use simd_sph::problem::{setup, Problem, ProblemOptions};
 use simd_sph::{Config, Diagnostics, Particles, Real, Simulation, TimeStepping};
 use std::sync::Arc;
+use TimeStepping::{Bins, Global};
 
 /// Particles [n r / R, n (r + 1) / R) of `p`.
 fn share<T: Real, const D: usize>(p: &Particles<T, D>, r: usize, ranks: usize) -> Particles<T, D> {
@@ -41,6 +42,11 @@ fn assert_bitwise<T: Real, const D: usize>(
     want: &Particles<T, D>,
 ) {
     assert_eq!(got.id, want.id, "{what}: ids (the order) differ");
+    assert_eq!(
+        got.step_begin, want.step_begin,
+        "{what}: steps' beginnings differ"
+    );
+    assert_eq!(got.step_end, want.step_end, "{what}: steps' ends differ");
     let (mut g, mut w) = (got.clone(), want.clone());
     for ((name, a), (_, b)) in g.real_fields_mut().into_iter().zip(w.real_fields_mut()) {
         if let Some(i) = (0..a.len()).find(|&i| a[i].to_f64().to_bits() != b[i].to_f64().to_bits())
@@ -53,14 +59,15 @@ fn assert_bitwise<T: Real, const D: usize>(
     }
 }
 
-/// `steps` steps of `problem` (`side` particles along x) in one process and on 1..=4 ranks: every
-/// field of every particle, the diagnostics, time and counters agree bit
-/// for bit.
+/// `steps` steps of `problem` (`side` particles along x) in one process
+/// and on each number of `ranks`: every field of every particle, the
+/// diagnostics, time and counters agree bit for bit.
 fn same_on_ranks<T: Real, const D: usize>(
     problem: Problem,
     side: usize,
     steps: usize,
     scheme: &str,
+    timestep: TimeStepping,
     ranks: &[usize],
 ) {
     let o = ProblemOptions {
@@ -69,19 +76,40 @@ fn same_on_ranks<T: Real, const D: usize>(
     };
     let s = setup::<T, D>(problem, &o).unwrap();
     let mut config = Config::new(D, s.gamma);
-    config.timestep = TimeStepping::Global;
+    config.timestep = timestep;
     config.threads = 1;
     simd_sph::options::set(&mut config, "scheme", scheme).unwrap();
     let mut serial = Simulation::new(s.particles.clone(), s.domain, config.clone()).unwrap();
-    let want: Vec<Diagnostics<D>> = (0..steps).map(|_| serial.step().unwrap()).collect();
+    let mut most_bins = 0;
+    let want: Vec<Diagnostics<D>> = (0..steps)
+        .map(|_| {
+            let d = serial.step().unwrap();
+            most_bins = most_bins.max(serial.stats.bins);
+            d
+        })
+        .collect();
+    if timestep == TimeStepping::Bins {
+        assert!(
+            most_bins > 2 && serial.updates < (steps * s.particles.len()) as u64 / 2,
+            "{problem}: the bins are not exercised ({most_bins} bins at most, {} updates)",
+            serial.updates
+        );
+    }
     for &ranks in ranks {
         let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
             let mut sim = on_rank(&s.particles, s.domain, &config, comm).unwrap();
-            let diags: Vec<Diagnostics<D>> = (0..steps).map(|_| sim.step().unwrap()).collect();
+            let diags: Vec<_> = (0..steps)
+                .map(|_| {
+                    let d = sim.step().unwrap();
+                    (d, sim.stats.active, sim.stats.bins)
+                })
+                .collect();
             let whole = sim.gathered().unwrap();
             (diags, whole, sim.time, sim.updates, sim.halo_stats())
         });
         for (r, (diags, whole, time, updates, halo)) in out.into_iter().enumerate() {
+            let (diags, counts): (Vec<_>, Vec<_>) =
+                diags.into_iter().map(|(d, a, b)| (d, (a, b))).unzip();
             let what = format!("{problem} {D}D on {ranks} ranks, rank {r}");
             if let Some(k) = (0..steps).find(|&k| diags[k] != want[k]) {
                 panic!(
@@ -92,6 +120,11 @@ fn same_on_ranks<T: Real, const D: usize>(
                 );
             }
             assert_eq!((time, updates), (serial.time, serial.updates), "{what}");
+            assert_eq!(
+                counts.last(),
+                Some(&(serial.stats.active, serial.stats.bins)),
+                "{what}: the last step's active particles and bins"
+            );
             if ranks > 1 && problem == Problem::Kh {
                 let h = halo.expect("halo counters");
                 assert!(h.migrated > 0, "{what}: no particle changed rank: {h:?}");
@@ -107,6 +140,7 @@ fn same_on_ranks<T: Real, const D: usize>(
                 Some(w) => {
                     assert_eq!(r, 0, "{what}: gathered off rank 0");
                     assert_bitwise(&what, &w.particles, &serial.particles);
+                    assert_eq!(w.block, serial.block, "{what}: the block of time bins");
                     assert_eq!(
                         w.next_dt.to_bits(),
                         serial.next_dt.to_bits(),
@@ -121,7 +155,7 @@ fn same_on_ranks<T: Real, const D: usize>(
 
 #[test]
 fn sedov_2d_is_the_same_on_any_number_of_ranks() {
-    same_on_ranks::<f64, 2>(Problem::Sedov, 32, 12, "seed", &[1, 2, 3, 4]);
+    same_on_ranks::<f64, 2>(Problem::Sedov, 32, 12, "seed", Global, &[1, 2, 3, 4]);
 }
 
 /// The README's blast (128^2, f32, the command line's scheme) for 770
@@ -131,17 +165,32 @@ fn sedov_2d_is_the_same_on_any_number_of_ranks() {
 /// linear order its step 763 differed in the last bit of two densities).
 #[test]
 fn a_long_sedov_run_is_the_same_on_any_number_of_ranks() {
-    same_on_ranks::<f32, 2>(Problem::Sedov, 128, 770, "recommended", &[2]);
+    same_on_ranks::<f32, 2>(Problem::Sedov, 128, 770, "recommended", Global, &[2]);
 }
 
 #[test]
 fn kelvin_helmholtz_2d_is_the_same_on_any_number_of_ranks() {
-    same_on_ranks::<f32, 2>(Problem::Kh, 32, 15, "recommended", &[1, 2, 3, 4]);
+    same_on_ranks::<f32, 2>(Problem::Kh, 32, 15, "recommended", Global, &[1, 2, 3, 4]);
 }
 
 #[test]
 fn sedov_3d_is_the_same_on_any_number_of_ranks() {
-    same_on_ranks::<f64, 3>(Problem::Sedov, 12, 6, "seed", &[1, 2, 3, 4]);
+    same_on_ranks::<f64, 3>(Problem::Sedov, 12, 6, "seed", Global, &[1, 2, 3, 4]);
+}
+
+/// Time bins (the blasts' default): the limiter's rounds see the steps
+/// of particles on other ranks, wake-ups reach their owners, and the
+/// passes over the updated particles and their neighbours are the single
+/// process's. 60 steps of the README blast's scheme at 48^2 (f64) on 1
+/// to 4 ranks.
+#[test]
+fn sedov_2d_with_time_bins_is_the_same_on_any_number_of_ranks() {
+    same_on_ranks::<f64, 2>(Problem::Sedov, 48, 60, "recommended", Bins, &[1, 2, 3, 4]);
+}
+
+#[test]
+fn sedov_3d_with_time_bins_is_the_same_on_any_number_of_ranks() {
+    same_on_ranks::<f32, 3>(Problem::Sedov, 14, 25, "recommended", Bins, &[2, 3]);
 }
 
 /// A bad particle held by one rank only (at the start), and a value made

@@ -17,6 +17,7 @@ use crate::comm::{self, Comm, Wire};
 use crate::morton;
 use crate::schedule::{cell_cost, chunk_ids};
 use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// Imbalance of the work per rank (largest over mean, less one) above
@@ -271,7 +272,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let local = (|| {
             config.validate()?;
             check_config_dim::<D>(&config)?;
-            check_distributable(&config)?;
             thread_pool(&config)
         })();
         let pool = comm::agree(c, local)?;
@@ -319,7 +319,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let c = &*comm;
         let n_global = comm::sum_u64(c, [particles.len() as u64])[0];
         let local = (|| {
-            check_distributable(&config)?;
             if n_global == 0 {
                 return Err(Error::Empty);
             }
@@ -817,10 +816,129 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             v[new.clone()].copy_from_slice(&slot[old.clone()]);
             *slot = v;
         }
-        for i in self.active.iter_mut().chain(self.updating.iter_mut()) {
+        for i in self
+            .active
+            .iter_mut()
+            .chain(self.updating.iter_mut())
+            .chain(self.ring.iter_mut())
+        {
             *i = (*i as isize + delta) as u32;
         }
         Ok(())
+    }
+
+    /// `result` on every rank, failed everywhere if it failed on one
+    /// ([`comm::agree`]); as it is in one process.
+    pub(super) fn agreed<R>(&self, result: Result<R>) -> Result<R> {
+        match self.comm() {
+            Some(c) => comm::agree(c, result),
+            None => result,
+        }
+    }
+
+    /// Drops the ghosts if some are held (after a failed step).
+    pub(super) fn drop_ghosts_if_held(&mut self) {
+        if self.dist.as_ref().is_some_and(|d| d.owned.is_some()) {
+            self.drop_ghosts();
+        }
+    }
+
+    /// With bins, after the limiter: drops the ghosts, and the updated
+    /// particles' list and the wake-up flags follow the owned particles
+    /// to their indices without them.
+    pub(super) fn drop_ghosts_keeping_steps(&mut self) {
+        let Some(owned) = self.dist.as_ref().and_then(|d| d.owned.clone()) else {
+            return;
+        };
+        let woken: Vec<usize> = owned
+            .clone()
+            .filter(|&i| {
+                self.wake
+                    .get(i)
+                    .is_some_and(|w| w.swap(false, Ordering::Relaxed))
+            })
+            .map(|i| i - owned.start)
+            .collect();
+        self.drop_ghosts();
+        let n = self.particles.len();
+        if self.wake.len() != n {
+            self.wake = (0..n).map(|_| AtomicBool::new(false)).collect();
+        }
+        self.wake
+            .iter()
+            .for_each(|w| w.store(false, Ordering::Relaxed));
+        for k in woken {
+            self.wake[k].store(true, Ordering::Relaxed);
+        }
+        for i in self.updating.iter_mut() {
+            *i -= owned.start as u32;
+        }
+    }
+
+    /// The ghosts' entries of `values` (one per particle held) from their
+    /// owners: the limiter's steps of particles updated on other ranks.
+    pub(super) fn ghost_values(&mut self, values: &mut [u64]) {
+        let t0 = Instant::now();
+        let d = self.dist.as_mut().expect("a distributed run");
+        let Some(owned) = d.owned.clone() else {
+            return;
+        };
+        let me = d.comm.rank();
+        let mut send: Vec<Vec<u8>> = vec![Vec::new(); d.comm.size()];
+        for (r, l) in d.send.iter().enumerate() {
+            if r != me {
+                for &i in l {
+                    values[owned.start + i as usize].put(&mut send[r]);
+                }
+            }
+        }
+        let got = d.exchange(send);
+        for (r, m) in got.iter().enumerate() {
+            if r != me {
+                let v: Vec<u64> = comm::get_all(m);
+                debug_assert_eq!(v.len(), d.recv[r].len());
+                for (&at, &x) in d.recv[r].iter().zip(&v) {
+                    values[at as usize] = x;
+                }
+            }
+        }
+        d.halo.seconds += t0.elapsed().as_secs_f64();
+    }
+
+    /// The limiter's wake-ups of ghosts, to their owners: each owner wakes
+    /// its particle as one process would have.
+    pub(super) fn send_wakes_home(&mut self) {
+        let t0 = Instant::now();
+        let d = self.dist.as_mut().expect("a distributed run");
+        let Some(owned) = d.owned.clone() else {
+            return;
+        };
+        let me = d.comm.rank();
+        let mut send: Vec<Vec<u8>> = vec![Vec::new(); d.comm.size()];
+        for (r, l) in d.recv.iter().enumerate() {
+            if r != me {
+                for (j, &at) in l.iter().enumerate() {
+                    let woken = self
+                        .wake
+                        .get(at as usize)
+                        .is_some_and(|w| w.swap(false, Ordering::Relaxed));
+                    if woken {
+                        (j as u64).put(&mut send[r]);
+                    }
+                }
+            }
+        }
+        let got = d.exchange(send);
+        for (r, m) in got.iter().enumerate() {
+            if r != me {
+                for j in comm::get_all::<u64>(m) {
+                    let i = owned.start + d.send[r][j as usize] as usize;
+                    self.wake[i].store(true, Ordering::Relaxed);
+                    self.woke.store(true, Ordering::Relaxed);
+                }
+            }
+        }
+        d.halo.seconds += t0.elapsed().as_secs_f64();
     }
 
     /// 1/h and P/rho^2 (over Omega) of the ghosts, from their refreshed
@@ -858,20 +976,6 @@ fn owned_cells<T: Real, const D: usize>(
         .collect();
     let costs = mine.iter().map(|&p| cell_cost(grid, p)).collect();
     (mine, costs)
-}
-
-/// Refuses what does not run on several ranks yet.
-fn check_distributable(config: &Config) -> Result<()> {
-    if config.timestep == TimeStepping::Bins {
-        return Err(Error::InvalidConfig {
-            name: "timestep",
-            value: "bins".into(),
-            reason: "time bins do not run on more than one rank yet: use a global step \
-                     (--timestep global)"
-                .into(),
-        });
-    }
-    Ok(())
 }
 
 /// Provisional splitters from a sample of the keys (by count): before the

@@ -1064,6 +1064,10 @@ fn resume_typed<T: Real, const D: usize>(
         );
         let mut mine = ranks.agree(restored.map_err(anyhow::Error::from))?;
         mine.updates = sim.updates;
+        // Mid-block (time bins): the share's steps hold the block's tick,
+        // as the whole's were checked to.
+        let block = mine.set_block(sim.block);
+        ranks.agree(block.map_err(anyhow::Error::from))?;
         sim = mine;
     }
     drive(sim, &plan, diag, t_setup.elapsed().as_secs_f64(), ranks)

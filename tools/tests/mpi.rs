@@ -166,9 +166,10 @@ fn same_on_every_rank_count(name: &str, args: &[&str]) {
     }
 }
 
-/// The options every run here shares: global steps (time bins run on one
-/// rank only, for now), one thread per rank, no progress bar.
-const COMMON: [&str; 5] = ["--timestep", "global", "--threads", "1", "--quiet"];
+/// The options every run here shares: one thread per rank, no progress
+/// bar. The time stepping is each problem's default (time bins for the
+/// blasts, a global step for KH) unless a test names it.
+const COMMON: [&str; 3] = ["--threads", "1", "--quiet"];
 
 fn with_common<'a>(args: &[&'a str]) -> Vec<&'a str> {
     let mut a = args.to_vec();
@@ -189,11 +190,29 @@ fn transport_delivers_every_byte() {
     }
 }
 
-/// 2D Sedov blast, 1024 particles, 31 steps.
+/// The README's main job at 48^2 instead of 128^2: the 2D Sedov blast
+/// with its default time bins (limiter, wake-ups, partial passes) to
+/// t = 0.02.
 #[test]
 fn sedov_2d_is_identical_on_1_to_4_ranks() {
-    let args = with_common(&["run", "sedov", "--n", "32", "--t-end", "0.01"]);
+    let args = with_common(&["run", "sedov", "--n", "48", "--t-end", "0.02"]);
     same_on_every_rank_count("sedov2d", &args);
+}
+
+/// The same blast with one global step.
+#[test]
+fn sedov_2d_global_step_is_identical_on_1_to_4_ranks() {
+    let args = with_common(&[
+        "run",
+        "sedov",
+        "--n",
+        "32",
+        "--t-end",
+        "0.01",
+        "--timestep",
+        "global",
+    ]);
+    same_on_every_rank_count("sedov2d-global", &args);
 }
 
 /// 2D Kelvin-Helmholtz: the shear moves particles from rank to rank. With
@@ -220,6 +239,22 @@ fn kh_is_identical_on_1_to_4_ranks() {
     same_on_every_rank_count("kh", &args);
 }
 
+/// KH on time bins: particles change rank while their steps differ.
+#[test]
+fn kh_with_time_bins_is_identical_on_1_to_4_ranks() {
+    let args = with_common(&[
+        "run",
+        "kh",
+        "--n",
+        "32",
+        "--max-steps",
+        "40",
+        "--timestep",
+        "bins",
+    ]);
+    same_on_every_rank_count("kh-bins", &args);
+}
+
 /// 3D Sedov blast, 2197 particles, a few steps.
 #[test]
 fn sedov_3d_is_identical_on_1_to_4_ranks() {
@@ -238,7 +273,7 @@ fn sedov_3d_is_identical_on_1_to_4_ranks() {
 
 /// A checkpoint written on 2 ranks is the one a single process writes,
 /// and resumed on 3 ranks or on one process it ends as the run that was
-/// never interrupted.
+/// never interrupted. Time bins: the checkpoints fall inside blocks.
 #[test]
 fn checkpoint_of_2_ranks_resumes_on_3_and_on_1() {
     if !have_mpirun() {
