@@ -417,14 +417,10 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         })
     }
 
-    /// Links every occupied cell to the cells its particles can reach: each
-    /// cell serves h up to `margin` times the largest h of its particles
-    /// (capped at half the shortest periodic box length), and a cell pair is
-    /// linked when its nearest points are closer than the larger of the two
-    /// reaches. Call after `sort_and_fill` (and again when an h outgrows its
-    /// cell's reach; the cells and the order stay as they are). `h` is in
-    /// the sorted order.
-    pub fn link(&mut self, h: &[T], margin: f64) {
+    /// The reach of every occupied cell (see [`CellGrid::link`]) without
+    /// the links: what a distributed run needs to pick the ghosts before
+    /// it links the cells with them. The links are stale until `link`.
+    pub fn reaches(&mut self, h: &[T], margin: f64) {
         let total: usize = self.dims.iter().product();
         let limit = self.reach_limit();
         let z = T::splat(Default::default());
@@ -442,6 +438,22 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
         self.cell_reach = reach;
         self.occupied_pos = pos;
+        // The links are stale: no schedule may take them for current ones.
+        self.half_links.clear();
+        self.half_start.clear();
+        self.generation = 0;
+        self.full_built = false;
+    }
+
+    /// Links every occupied cell to the cells its particles can reach: each
+    /// cell serves h up to `margin` times the largest h of its particles
+    /// (capped at half the shortest periodic box length), and a cell pair is
+    /// linked when its nearest points are closer than the larger of the two
+    /// reaches. Call after `sort_and_fill` (and again when an h outgrows its
+    /// cell's reach; the cells and the order stay as they are). `h` is in
+    /// the sorted order.
+    pub fn link(&mut self, h: &[T], margin: f64) {
+        self.reaches(h, margin);
         // Count, then fill: the same links in the same order for any split.
         let mut start = std::mem::take(&mut self.half_start);
         let mut links = std::mem::take(&mut self.half_links);

@@ -517,7 +517,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
         in_pool(&self.pool, || {
             grid.sort_and_fill(particles, scratch);
-            grid.link(&particles.h, REACH_MARGIN);
+            // The reaches pick the ghosts; the links follow with them.
+            grid.reaches(&particles.h, REACH_MARGIN);
         });
     }
 
@@ -790,7 +791,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
         in_pool(&self.pool, || {
             grid.sort_and_fill(particles, scratch);
-            grid.link(&particles.h, REACH_MARGIN);
+            // The reaches pick the ghosts; the links follow with them.
+            grid.reaches(&particles.h, REACH_MARGIN);
         });
         self.place_ghosts();
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
