@@ -750,23 +750,50 @@ impl<T: Real, const D: usize> Simulation<T, D> {
 
     /// The latest values of the ghosts from their owners (the same cells as
     /// when they were placed).
+    /// With bins (`self.partial`) only the ghosts their owners updated or
+    /// refreshed (the ring) are sent: every other one's values, and what
+    /// the EOS makes of them, are the ones it was placed with.
     pub(super) fn refresh_ghosts(&mut self) {
         let t0 = Instant::now();
+        let changed = self.partial.then(|| {
+            let mut c = vec![false; self.particles.len()];
+            for &i in self.updating.iter().chain(&self.ring) {
+                c[i as usize] = true;
+            }
+            c
+        });
         let d = self.dist.as_mut().expect("a distributed run");
         let me = d.comm.rank();
         let owned = d.owned.clone().expect("ghosts placed");
         let p = &mut self.particles;
         let mut send: Vec<Vec<u8>> = vec![Vec::new(); d.comm.size()];
         for (r, l) in d.send.iter().enumerate() {
-            if r != me {
-                let idx: Vec<u32> = l.iter().map(|&i| i + owned.start as u32).collect();
-                pack(p, &idx, &mut send[r]);
+            if r == me {
+                continue;
             }
+            // Positions in the list sent at placement, then the values.
+            let mut at = Vec::new();
+            let mut idx = Vec::new();
+            for (j, &i) in l.iter().enumerate() {
+                let i = i + owned.start as u32;
+                if changed.as_ref().is_none_or(|c| c[i as usize]) {
+                    at.push(j as u32);
+                    idx.push(i);
+                }
+            }
+            (at.len() as u64).put(&mut send[r]);
+            comm::put_all(&at, &mut send[r]);
+            pack(p, &idx, &mut send[r]);
         }
         let got = d.exchange(send);
         for (r, m) in got.iter().enumerate() {
             if r != me {
-                unpack_into(p, m, &d.recv[r]);
+                let k = u64::get(&m[..8]) as usize;
+                let at: Vec<u32> = comm::get_all::<u32>(&m[8..8 + 4 * k])
+                    .into_iter()
+                    .map(|j| d.recv[r][j as usize])
+                    .collect();
+                unpack_into(p, &m[8 + 4 * k..], &at);
             }
         }
         d.halo.seconds += t0.elapsed().as_secs_f64();
