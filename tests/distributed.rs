@@ -70,15 +70,29 @@ fn same_on_ranks<T: Real, const D: usize>(
     timestep: TimeStepping,
     ranks: &[usize],
 ) {
+    same_on_ranks_with::<T, D>(problem, side, steps, ranks, &|c| {
+        c.timestep = timestep;
+        simd_sph::options::set(c, "scheme", scheme).unwrap();
+    });
+}
+
+/// [`same_on_ranks`] with the config `set` makes (one thread).
+fn same_on_ranks_with<T: Real, const D: usize>(
+    problem: Problem,
+    side: usize,
+    steps: usize,
+    ranks: &[usize],
+    set: &dyn Fn(&mut Config),
+) {
     let o = ProblemOptions {
         n: Some(side),
         ..Default::default()
     };
     let s = setup::<T, D>(problem, &o).unwrap();
     let mut config = Config::new(D, s.gamma);
-    config.timestep = timestep;
+    set(&mut config);
     config.threads = 1;
-    simd_sph::options::set(&mut config, "scheme", scheme).unwrap();
+    let timestep = config.timestep;
     let mut serial = Simulation::new(s.particles.clone(), s.domain, config.clone()).unwrap();
     let mut most_bins = 0;
     let want: Vec<Diagnostics<D>> = (0..steps)
@@ -188,6 +202,17 @@ fn sedov_2d_with_time_bins_is_the_same_on_any_number_of_ranks() {
     same_on_ranks::<f64, 2>(Problem::Sedov, 48, 60, "recommended", Bins, &[1, 2, 3, 4]);
 }
 
+/// The continuity density (the seed's scheme): rho integrated on the
+/// owners, h from it, the ghosts' rho as their owners have it.
+#[test]
+fn continuity_density_is_the_same_on_any_number_of_ranks() {
+    same_on_ranks_with::<f64, 2>(Problem::Kh, 32, 15, &[2, 3], &|c| {
+        c.timestep = Global;
+        simd_sph::options::set(c, "scheme", "seed").unwrap();
+        c.density = simd_sph::DensityMethod::Continuity;
+    });
+}
+
 #[test]
 fn sedov_3d_with_time_bins_is_the_same_on_any_number_of_ranks() {
     same_on_ranks::<f32, 3>(Problem::Sedov, 14, 25, "recommended", Bins, &[2, 3]);
@@ -231,16 +256,20 @@ fn a_failure_on_one_rank_stops_every_rank_with_its_message() {
         2,
         &|e| matches!(e, Error::InvalidValue { id: i, field: "mass", .. } if *i == id),
     );
-    let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
-        let r = comm.rank();
-        let mut sim = on_rank(&s.particles, s.domain, &config, comm).unwrap();
-        sim.step().unwrap();
-        if r == 1 {
-            sim.particles.vel[0][3] = f64::NAN;
-        }
-        sim.step().err()
-    });
-    check(&out, 1, &|e| {
-        matches!(e, Error::NonFinite { field: "vx", .. })
-    });
+    for timestep in [Global, Bins] {
+        let mut config = config.clone();
+        config.timestep = timestep;
+        let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
+            let r = comm.rank();
+            let mut sim = on_rank(&s.particles, s.domain, &config, comm).unwrap();
+            sim.step().unwrap();
+            if r == 1 {
+                sim.particles.vel[0][3] = f64::NAN;
+            }
+            sim.step().err()
+        });
+        check(&out, 1, &|e| {
+            matches!(e, Error::NonFinite { field: "vx", .. })
+        });
+    }
 }
