@@ -134,9 +134,11 @@ macro_rules! wire {
     ($($t:ty),*) => {$(
         impl Wire for $t {
             const BYTES: usize = std::mem::size_of::<$t>();
+            #[inline]
             fn put(self, out: &mut Vec<u8>) {
                 out.extend_from_slice(&self.to_le_bytes());
             }
+            #[inline]
             fn get(b: &[u8]) -> Self {
                 <$t>::from_le_bytes(b.try_into().expect("wire width"))
             }

@@ -93,6 +93,7 @@ impl Dist {
 }
 
 /// One value of the particles' type on the wire (f32 as f32).
+#[inline]
 fn put_real<T: Real>(x: T, out: &mut Vec<u8>) {
     if std::mem::size_of::<T>() == 4 {
         (x.to_f64() as f32).put(out);
@@ -109,6 +110,7 @@ fn real_bytes<T: Real>() -> usize {
     }
 }
 
+#[inline]
 fn get_real<T: Real>(b: &[u8]) -> T {
     if b.len() == 4 {
         T::from_f64(f32::get(b) as f64)
@@ -119,6 +121,7 @@ fn get_real<T: Real>(b: &[u8]) -> T {
 
 /// Every field of the particles `idx` (in that order), as bytes.
 fn pack<T: Real, const D: usize>(p: &mut Particles<T, D>, idx: &[u32], out: &mut Vec<u8>) {
+    out.reserve(8 + idx.len() * (real_fields(p) * real_bytes::<T>() + 24));
     (idx.len() as u64).put(out);
     p.for_each_real_field(|_, f| {
         for &i in idx {
