@@ -79,6 +79,23 @@ impl Dist {
         }
     }
 
+    /// An exchange over the ghost lists: `put(r, sent, received, out)`
+    /// writes the message to rank r (`sent` and `received` the ghost
+    /// lists with it); the messages received, by rank (this rank's empty).
+    fn exchange_with(
+        &mut self,
+        mut put: impl FnMut(usize, &[u32], &[u32], &mut Vec<u8>),
+    ) -> Vec<Vec<u8>> {
+        let me = self.comm.rank();
+        let mut send: Vec<Vec<u8>> = vec![Vec::new(); self.comm.size()];
+        for (r, out) in send.iter_mut().enumerate() {
+            if r != me {
+                put(r, &self.send[r], &self.recv[r], out);
+            }
+        }
+        self.exchange(send)
+    }
+
     /// All ranks exchange `send` (timed and counted).
     fn exchange(&mut self, send: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
         let me = self.comm.rank();
@@ -769,26 +786,21 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let me = d.comm.rank();
         let owned = d.owned.clone().expect("ghosts placed");
         let p = &mut self.particles;
-        let mut send: Vec<Vec<u8>> = vec![Vec::new(); d.comm.size()];
-        for (r, l) in d.send.iter().enumerate() {
-            if r == me {
-                continue;
-            }
+        let got = d.exchange_with(|_, sent, _, out| {
             // Positions in the list sent at placement, then the values.
             let mut at = Vec::new();
             let mut idx = Vec::new();
-            for (j, &i) in l.iter().enumerate() {
+            for (j, &i) in sent.iter().enumerate() {
                 let i = i + owned.start as u32;
                 if changed.as_ref().is_none_or(|c| c[i as usize]) {
                     at.push(j as u32);
                     idx.push(i);
                 }
             }
-            (at.len() as u64).put(&mut send[r]);
-            comm::put_all(&at, &mut send[r]);
-            pack(p, &idx, &mut send[r]);
-        }
-        let got = d.exchange(send);
+            (at.len() as u64).put(out);
+            comm::put_all(&at, out);
+            pack(p, &idx, out);
+        });
         for (r, m) in got.iter().enumerate() {
             if r != me {
                 let k = u64::get(&m[..8]) as usize;
@@ -916,15 +928,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             return;
         };
         let me = d.comm.rank();
-        let mut send: Vec<Vec<u8>> = vec![Vec::new(); d.comm.size()];
-        for (r, l) in d.send.iter().enumerate() {
-            if r != me {
-                for &i in l {
-                    values[owned.start + i as usize].put(&mut send[r]);
-                }
+        let got = d.exchange_with(|_, sent, _, out| {
+            for &i in sent {
+                values[owned.start + i as usize].put(out);
             }
-        }
-        let got = d.exchange(send);
+        });
         for (r, m) in got.iter().enumerate() {
             if r != me {
                 let v: Vec<u64> = comm::get_all(m);
@@ -946,21 +954,17 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             return;
         };
         let me = d.comm.rank();
-        let mut send: Vec<Vec<u8>> = vec![Vec::new(); d.comm.size()];
-        for (r, l) in d.recv.iter().enumerate() {
-            if r != me {
-                for (j, &at) in l.iter().enumerate() {
-                    let woken = self
-                        .wake
-                        .get(at as usize)
-                        .is_some_and(|w| w.swap(false, Ordering::Relaxed));
-                    if woken {
-                        (j as u64).put(&mut send[r]);
-                    }
+        let wake = &self.wake;
+        let got = d.exchange_with(|_, _, received, out| {
+            for (j, &at) in received.iter().enumerate() {
+                let woken = wake
+                    .get(at as usize)
+                    .is_some_and(|w| w.swap(false, Ordering::Relaxed));
+                if woken {
+                    (j as u64).put(out);
                 }
             }
-        }
-        let got = d.exchange(send);
+        });
         for (r, m) in got.iter().enumerate() {
             if r != me {
                 for j in comm::get_all::<u64>(m) {
