@@ -510,15 +510,33 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// 0..n), added to the SPH acceleration from now on, including the
     /// accelerations the next step starts from. It is not part of a
     /// checkpoint. Refused mid-block (bins), where the particles' current
-    /// accelerations belong to different times.
+    /// accelerations belong to different times. In a distributed run it
+    /// is collective: every rank passes the whole run's values (n the
+    /// particles of all ranks).
     pub fn set_external_acceleration(&mut self, acc: Option<[Vec<T>; D]>) -> Result<()> {
-        if self.dist.is_some() {
-            return Err(Error::InvalidConfig {
-                name: "external acceleration",
-                value: "set".into(),
-                reason: "not available in a distributed run yet".into(),
-            });
+        let checked = self.check_external_acceleration(&acc);
+        self.agreed(checked)?;
+        // The current accelerations trade the old external part for the new.
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            let id = p.id[i] as usize;
+            for k in 0..D {
+                let old = self
+                    .external
+                    .as_ref()
+                    .map_or(T::splat(Default::default()), |e| e[k][id]);
+                let new = acc
+                    .as_ref()
+                    .map_or(T::splat(Default::default()), |e| e[k][id]);
+                p.acc[k][i] = p.acc[k][i] - old + new;
+            }
         }
+        self.external = acc;
+        Ok(())
+    }
+
+    /// The checks of `set_external_acceleration` on this rank.
+    fn check_external_acceleration(&self, acc: &Option<[Vec<T>; D]>) -> Result<()> {
         if let Some(b) = self.block {
             return Err(Error::InvalidConfig {
                 name: "external acceleration",
@@ -526,8 +544,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 reason: "set it between blocks, where every particle is synchronised".into(),
             });
         }
-        let n = self.particles.len();
-        if let Some(a) = &acc {
+        let n = self.n_total();
+        if let Some(a) = acc {
             for k in 0..D {
                 if a[k].len() != n {
                     return Err(Error::LengthMismatch {
@@ -552,7 +570,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 }
             }
             let p = &self.particles;
-            if let Some(i) = (0..n).find(|&i| p.id[i] >= n as u64) {
+            if let Some(i) = (0..p.len()).find(|&i| p.id[i] >= n as u64) {
                 return Err(Error::InvalidValue {
                     id: p.id[i],
                     index: i,
@@ -563,22 +581,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 });
             }
         }
-        // The current accelerations trade the old external part for the new.
-        let p = &mut self.particles;
-        for i in 0..n {
-            let id = p.id[i] as usize;
-            for k in 0..D {
-                let old = self
-                    .external
-                    .as_ref()
-                    .map_or(T::splat(Default::default()), |e| e[k][id]);
-                let new = acc
-                    .as_ref()
-                    .map_or(T::splat(Default::default()), |e| e[k][id]);
-                p.acc[k][i] = p.acc[k][i] - old + new;
-            }
-        }
-        self.external = acc;
         Ok(())
     }
 
@@ -1364,8 +1366,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             self.swap_force_outputs();
         }
         if let Some(ext) = &self.external {
+            let owned = self.owned();
             let p = &mut self.particles;
-            let n = p.len();
             let mut add = |i: usize| {
                 let id = p.id[i] as usize;
                 for k in 0..D {
@@ -1375,7 +1377,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             if self.partial {
                 self.updating.iter().for_each(|&i| add(i as usize));
             } else {
-                (0..n).for_each(add);
+                // The owned particles (not the ghosts of a distributed run).
+                owned.for_each(add);
             }
         }
         if !self.config.eos.evolves_energy() {

@@ -70,19 +70,23 @@ fn same_on_ranks<T: Real, const D: usize>(
     timestep: TimeStepping,
     ranks: &[usize],
 ) {
-    same_on_ranks_with::<T, D>(problem, side, steps, ranks, &|c| {
+    let set = |c: &mut Config| {
         c.timestep = timestep;
         simd_sph::options::set(c, "scheme", scheme).unwrap();
-    });
+    };
+    same_on_ranks_with::<T, D>(problem, side, steps, ranks, &set, &|_| {});
 }
 
-/// [`same_on_ranks`] with the config `set` makes (one thread).
+/// [`same_on_ranks`] with the config `set` makes (one thread), and
+/// `prepare` applied to every simulation (the single process's and each
+/// rank's) before its first step.
 fn same_on_ranks_with<T: Real, const D: usize>(
     problem: Problem,
     side: usize,
     steps: usize,
     ranks: &[usize],
     set: &dyn Fn(&mut Config),
+    prepare: &(dyn Fn(&mut Simulation<T, D>) + Sync),
 ) {
     let o = ProblemOptions {
         n: Some(side),
@@ -94,6 +98,7 @@ fn same_on_ranks_with<T: Real, const D: usize>(
     config.threads = 1;
     let timestep = config.timestep;
     let mut serial = Simulation::new(s.particles.clone(), s.domain, config.clone()).unwrap();
+    prepare(&mut serial);
     let mut most_bins = 0;
     let want: Vec<Diagnostics<D>> = (0..steps)
         .map(|_| {
@@ -112,6 +117,7 @@ fn same_on_ranks_with<T: Real, const D: usize>(
     for &ranks in ranks {
         let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
             let mut sim = on_rank(&s.particles, s.domain, &config, comm).unwrap();
+            prepare(&mut sim);
             let diags: Vec<_> = (0..steps)
                 .map(|_| {
                     let d = sim.step().unwrap();
@@ -206,11 +212,32 @@ fn sedov_2d_with_time_bins_is_the_same_on_any_number_of_ranks() {
 /// owners, h from it, the ghosts' rho as their owners have it.
 #[test]
 fn continuity_density_is_the_same_on_any_number_of_ranks() {
-    same_on_ranks_with::<f64, 2>(Problem::Kh, 32, 15, &[2, 3], &|c| {
+    let set = |c: &mut Config| {
         c.timestep = Global;
         simd_sph::options::set(c, "scheme", "seed").unwrap();
         c.density = simd_sph::DensityMethod::Continuity;
-    });
+    };
+    same_on_ranks_with::<f64, 2>(Problem::Kh, 32, 15, &[2, 3], &set, &|_| {});
+}
+
+/// An external acceleration (by id, the whole run's on every rank), on
+/// time bins: a pull along the diagonal that grows with the id.
+#[test]
+fn an_external_acceleration_is_the_same_on_any_number_of_ranks() {
+    let set = |c: &mut Config| {
+        c.timestep = Bins;
+        simd_sph::options::set(c, "scheme", "recommended").unwrap();
+    };
+    let pull = |sim: &mut Simulation<f64, 2>| {
+        let n = sim.total_particles();
+        let acc = std::array::from_fn(|k| {
+            (0..n)
+                .map(|id| (k as f64 - 0.5) * (1.0 + id as f64 / n as f64))
+                .collect()
+        });
+        sim.set_external_acceleration(Some(acc)).unwrap();
+    };
+    same_on_ranks_with::<f64, 2>(Problem::Sedov, 32, 20, &[2, 3], &set, &pull);
 }
 
 #[test]

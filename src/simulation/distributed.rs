@@ -420,6 +420,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.dist.as_ref().map(|d| &*d.comm)
     }
 
+    /// The number of particles over all ranks (this process's in one).
+    pub fn total_particles(&self) -> usize {
+        self.n_total()
+    }
+
     /// The number of particles over all ranks.
     pub(super) fn n_total(&self) -> usize {
         self.dist
