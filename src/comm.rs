@@ -206,16 +206,26 @@ pub fn agree<R>(comm: &dyn Comm, result: Result<R>) -> Result<R> {
     if comm.size() == 1 {
         return result;
     }
+    // 1: failed here; 2: stopped for another rank's error, agreed before
+    // (that rank's own error is the one to name).
     let mine = match &result {
         Ok(_) => Vec::new(),
         Err(e) => {
-            let mut b = vec![1u8];
+            let mut b = vec![if matches!(e, Error::OnRank { .. }) {
+                2
+            } else {
+                1
+            }];
             b.extend_from_slice(e.to_string().as_bytes());
             b
         }
     };
     let all = comm.all_gather(&mine);
-    match all.iter().position(|b| !b.is_empty()) {
+    let first = all
+        .iter()
+        .position(|b| b.first() == Some(&1))
+        .or_else(|| all.iter().position(|b| !b.is_empty()));
+    match first {
         None => result,
         Some(r) if r == comm.rank() => result,
         Some(r) => Err(Error::OnRank {
@@ -254,7 +264,12 @@ mod tests {
             } else {
                 Ok(())
             };
-            agree(&*c, r)
+            let once = agree(&*c, r);
+            // Agreed again (a step's error agreed inside, then by its
+            // caller): still rank 2's own error, named on every rank.
+            let twice = agree(&*c, once.clone());
+            assert_eq!(once, twice, "rank {}", c.rank());
+            once
         });
         assert_eq!(out[2], Err(Error::Empty));
         for r in [0, 1, 3] {

@@ -105,6 +105,22 @@ pub enum Error {
     },
 }
 
+impl Error {
+    /// The error with its particle index (if it names one) mapped by `f`:
+    /// a rank's local index to the whole run's.
+    pub fn map_index(mut self, f: impl FnOnce(usize) -> usize) -> Self {
+        match &mut self {
+            Error::InvalidValue { index, .. }
+            | Error::OutsideBox { index, .. }
+            | Error::SupportTooLarge { index, .. }
+            | Error::NonFinite { index, .. }
+            | Error::NotConverged { index, .. } => *index = f(*index),
+            _ => {}
+        }
+        self
+    }
+}
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

@@ -410,7 +410,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         match self.comm() {
             None if bad => self.check_finite(step),
             None => Ok(()),
-            Some(c) if crate::comm::any(c, bad) => crate::comm::agree(c, self.check_finite(step)),
+            Some(c) if crate::comm::any(c, bad) => self.agreed(self.check_finite(step)),
             Some(_) => Ok(()),
         }
     }
@@ -636,7 +636,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let dt = self.time - before;
         if !(canary.is_finite() && d.total.is_finite()) {
             match self.comm() {
-                Some(c) => crate::comm::agree(c, self.check_finite(self.steps))?,
+                Some(_) => self.agreed(self.check_finite(self.steps))?,
                 None => self.check_finite(self.steps)?,
             }
         }
@@ -859,7 +859,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 .map(|i| particle_dt(p, i, cfl, evolves))
                 .collect_into_vec(dts)
         });
-        if let Some(i) = dts.iter().position(|dt| !(dt.is_finite() && *dt > 0.0)) {
+        // Own particles only: a ghost's owner checks it.
+        let owned = self.owned();
+        if let Some(i) = dts[owned.clone()]
+            .iter()
+            .position(|dt| !(dt.is_finite() && *dt > 0.0))
+            .map(|k| k + owned.start)
+        {
             return Err(Error::InvalidValue {
                 id: p.id[i],
                 index: i,
@@ -1555,7 +1561,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let (hmax, limit) = match self.comm() {
             None => local?,
             Some(c) => {
-                let (h, limit) = crate::comm::agree(c, local)?;
+                let (h, limit) = self.agreed(local)?;
                 (crate::comm::max_f64(c, [h])[0], limit)
             }
         };
@@ -1593,10 +1599,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     fn check_h_local(&self) -> Result<(f64, f64)> {
         let p = &self.particles;
         let zero = T::splat(Default::default());
+        // Own particles only: a ghost's owner checks it.
+        let owned = self.owned();
         // The first bad h, else the first largest (the same for any split).
         let (bad, imax, hmax) = in_pool(&self.pool, || {
-            p.h.par_iter()
+            p.h[owned.clone()]
+                .par_iter()
                 .enumerate()
+                .map(|(k, h)| (k + owned.start, h))
                 .with_min_len(MIN_LEN)
                 .map(|(i, &h)| (!(h.is_finite() && h > zero), i, h))
                 .reduce(
@@ -1834,10 +1844,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                         })
                     }
                 };
-                return match self.comm() {
-                    Some(c) => crate::comm::agree(c, failed),
-                    None => failed,
-                };
+                return self.agreed(failed);
             }
             if outgrown {
                 // New links for the grown h; everybody else's rho was
@@ -1997,7 +2004,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     fn continuity_h(&mut self) -> Result<()> {
         let checked = self.continuity_h_local();
         match self.comm() {
-            Some(c) => crate::comm::agree(c, checked)?,
+            Some(_) => self.agreed(checked)?,
             None => checked?,
         }
         self.rebuild_grid()?;

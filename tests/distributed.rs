@@ -277,26 +277,43 @@ fn a_failure_on_one_rank_stops_every_rank_with_its_message() {
             }
         }
     };
-    let id = victim as u64;
-    check(
-        &out,
-        2,
-        &|e| matches!(e, Error::InvalidValue { id: i, field: "mass", .. } if *i == id),
-    );
+    // The failing rank's error is the single process's: the same particle
+    // at the same index of the whole run's order.
+    let serial = Simulation::new(bad.clone(), s.domain, config.clone()).err();
+    check(&out, 2, &|e| Some(e) == serial.as_ref());
+    assert!(matches!(
+        serial,
+        Some(Error::InvalidValue { index, field: "mass", .. }) if index == victim
+    ));
     for timestep in [Global, Bins] {
         let mut config = config.clone();
         config.timestep = timestep;
+        // Rank 1's fourth particle after a step, made NaN there and in one
+        // process.
         let out = on_threads(ranks, |comm: Arc<dyn Comm>| {
             let r = comm.rank();
             let mut sim = on_rank(&s.particles, s.domain, &config, comm).unwrap();
             sim.step().unwrap();
+            let id = sim.particles.id[3];
             if r == 1 {
                 sim.particles.vel[0][3] = f64::NAN;
             }
-            sim.step().err()
+            (sim.step().err(), id)
         });
-        check(&out, 1, &|e| {
-            matches!(e, Error::NonFinite { field: "vx", .. })
-        });
+        let mut one = Simulation::new(s.particles.clone(), s.domain, config.clone()).unwrap();
+        one.step().unwrap();
+        let i = one
+            .particles
+            .id
+            .iter()
+            .position(|&i| i == out[1].1)
+            .unwrap();
+        one.particles.vel[0][i] = f64::NAN;
+        let serial = one.step().err();
+        assert!(matches!(serial, Some(Error::NonFinite { field: "vx", .. })));
+        let errors: Vec<Option<Error>> = out.into_iter().map(|(e, _)| e).collect();
+        // (as text: the value is NaN)
+        let want = serial.as_ref().map(|e| e.to_string());
+        check(&errors, 1, &|e| Some(e.to_string()) == want);
     }
 }

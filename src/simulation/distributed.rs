@@ -50,6 +50,9 @@ pub(crate) struct Dist {
     pub(super) comm: Arc<dyn Comm>,
     /// Particles over all ranks.
     pub(super) n_global: u64,
+    /// Owned particles on the lower ranks: the whole run's index of this
+    /// rank's first one.
+    first: u64,
     /// Rank r owns the cells with keys in `split[r]..split[r + 1]`.
     split: Vec<u64>,
     /// The grid the splitters were cut for (dims, origin, cell size).
@@ -65,11 +68,12 @@ pub(crate) struct Dist {
 }
 
 impl Dist {
-    fn new(comm: Arc<dyn Comm>, n_global: u64) -> Self {
+    fn new(comm: Arc<dyn Comm>, n_global: u64, first: u64) -> Self {
         let r = comm.size();
         Dist {
             comm,
             n_global,
+            first,
             split: Vec::new(),
             split_plan: Vec::new(),
             owned: None,
@@ -297,7 +301,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let pool = comm::agree(c, local)?;
         let zero = T::splat(Default::default());
         let all_zero = !comm::any(c, particles.h.iter().any(|&h| h != zero));
-        let n_global = comm::sum_u64(c, [particles.len() as u64])[0];
+        let (first, n_global) = comm::exscan_u64(c, particles.len() as u64);
         if n_global == 0 {
             return Err(Error::Empty);
         }
@@ -307,16 +311,17 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         } else {
             particles.validate(&domain, !all_zero)
         };
-        comm::agree(c, valid)?;
+        // The share's index is its place after `first` in the whole input.
+        comm::agree(c, valid.map_err(|e| e.map_index(|i| first as usize + i)))?;
         let mut sim = Self::assemble(particles, domain, config, 0.0, 0, 0.0, pool);
-        sim.dist = Some(Dist::new(comm.clone(), n_global));
+        sim.dist = Some(Dist::new(comm.clone(), n_global, first));
         if all_zero {
             let h = sim.estimate_h();
-            comm::agree(c, h)?;
+            sim.agreed(h)?;
         }
         sim.start_state();
         let forces = sim.first_forces();
-        comm::agree(c, forces)?;
+        sim.agreed(forces)?;
         sim.next_dt = sim.courant_dt()?;
         Ok(sim)
     }
@@ -337,7 +342,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             return Self::restore(particles, domain, config, time, steps, next_dt);
         }
         let c = &*comm;
-        let n_global = comm::sum_u64(c, [particles.len() as u64])[0];
+        let (first, n_global) = comm::exscan_u64(c, particles.len() as u64);
         let local = (|| {
             if n_global == 0 {
                 return Err(Error::Empty);
@@ -350,6 +355,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 Self::restore(particles, domain, config.clone(), time, steps, next_dt).map(Some)
             }
         })();
+        let local = local.map_err(|e| e.map_index(|i| first as usize + i));
         let restored = comm::agree(c, local)?;
         let mut sim = match restored {
             Some(s) => s,
@@ -366,7 +372,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 )
             }
         };
-        sim.dist = Some(Dist::new(comm.clone(), n_global));
+        sim.dist = Some(Dist::new(comm.clone(), n_global, first));
         Ok(sim)
     }
 
@@ -537,6 +543,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if d.halo.computations > 0 {
             d.halo.migrated += arrived;
         }
+        d.first = comm::exscan_u64(&*c, self.particles.len() as u64).0;
         d.owned = None;
         d.halo.seconds += t0.elapsed().as_secs_f64();
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
@@ -877,10 +884,19 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     }
 
     /// `result` on every rank, failed everywhere if it failed on one
-    /// ([`comm::agree`]); as it is in one process.
+    /// ([`comm::agree`]), the particle it names at its index in the whole
+    /// run's order; as it is in one process.
     pub(super) fn agreed<R>(&self, result: Result<R>) -> Result<R> {
-        match self.comm() {
-            Some(c) => comm::agree(c, result),
+        match &self.dist {
+            Some(d) => {
+                let owned = self.owned();
+                let to_global = |i: usize| match i.checked_sub(owned.start) {
+                    Some(k) if i < owned.end => d.first as usize + k,
+                    // A ghost (its owner names it too).
+                    _ => i,
+                };
+                comm::agree(&*d.comm, result.map_err(|e| e.map_index(to_global)))
+            }
             None => result,
         }
     }
