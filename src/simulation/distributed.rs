@@ -17,7 +17,6 @@ use crate::comm::{self, Comm, Wire};
 use crate::morton;
 use crate::schedule::{cell_cost, chunk_ids};
 use std::ops::Range;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// Imbalance of the work per rank (largest over mean, less one) above
@@ -915,26 +914,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let Some(owned) = self.dist.as_ref().and_then(|d| d.owned.clone()) else {
             return;
         };
-        let woken: Vec<usize> = owned
-            .clone()
-            .filter(|&i| {
-                self.wake
-                    .get(i)
-                    .is_some_and(|w| w.swap(false, Ordering::Relaxed))
-            })
-            .map(|i| i - owned.start)
-            .collect();
+        let wake = &self.wake;
+        let woken = |i: usize| wake.get(i).is_some_and(|w| w.load(Ordering::Relaxed));
+        self.wake = owned.clone().map(|i| AtomicBool::new(woken(i))).collect();
         self.drop_ghosts();
-        let n = self.particles.len();
-        if self.wake.len() != n {
-            self.wake = (0..n).map(|_| AtomicBool::new(false)).collect();
-        }
-        self.wake
-            .iter()
-            .for_each(|w| w.store(false, Ordering::Relaxed));
-        for k in woken {
-            self.wake[k].store(true, Ordering::Relaxed);
-        }
         for i in self.updating.iter_mut() {
             *i -= owned.start as u32;
         }
