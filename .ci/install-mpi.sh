@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the `mpi` feature of simd-sph-tools needs on a fresh
 # Debian machine: Open MPI (the library rsmpi links, its headers and
-# mpicc, and mpirun for tests/mpi.rs) and libclang, with which rsmpi's
+# mpicc, and mpirun for tools/tests/mpi.rs) and libclang, with which rsmpi's
 # build generates its bindings to the MPI headers. Idempotent: skips what
 # is already there. Run as root or with sudo.
 set -euo pipefail

@@ -16,7 +16,7 @@
 //! signal-velocity viscosity with a per-particle strength (Balsara factor,
 //! time-dependent alpha), the grad-h form of the pressure terms, and
 //! conduction of u. Every combination keeps F_ab = -F_ba and the pair's
-//! energy exchange balanced (tests/schemes.rs).
+//! energy exchange balanced (tests/suite/schemes.rs).
 
 use crate::engine::{Accum, Interaction};
 use crate::kernel::{pow_dim, CubicSpline, Kernel};

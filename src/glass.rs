@@ -23,7 +23,7 @@
 //! grad rho / rho, [`BETA`] = 0.3; 0.5 is unstable).
 //!
 //! Measured (SPH density with the default neighbour targets; P(k) as in
-//! tests/glass.rs, mean about 1): 2D n = 32: rms 0.064 %, max 0.24 %, max
+//! tests/suite/glass.rs, mean about 1): 2D n = 32: rms 0.064 %, max 0.24 %, max
 //! P(k) 20 (mean 0.96); 2D n = 128: rms 0.084 %, max 0.32 %, max P(k) 31
 //! (mean 0.97, |k| up to 2 pi 160; a lattice has P = N = 16384 there); 3D
 //! n = 16: rms 0.093 %, max 0.40 %; 3D n = 32: rms 0.092 %, max 0.41 %.

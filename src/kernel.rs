@@ -110,7 +110,7 @@ impl Kernel for CubicSpline {
 
 // Normalisations of the Wendland functions in support-radius form, from
 // Dehnen & Aly (2012), MNRAS 425, 1068, Table 1 (their C for nu = 1, 2, 3,
-// W = C / H^nu psi(r/H)); tests/kernel.rs checks them by quadrature:
+// W = C / H^nu psi(r/H)); tests/suite/kernel.rs checks them by quadrature:
 //   C2: 5/4, 7/pi, 21/(2 pi);   C4: 3/2, 9/pi, 495/(32 pi).
 //
 // Neighbour targets. Dehnen & Aly's N_H = 4 pi/3 H^3 n, H the support
@@ -121,7 +121,7 @@ impl Kernel for CubicSpline {
 // These set H = 2.88 and 3.63 mean spacings; 1D and 2D take the same
 // ratio H / spacing: 2 H n = 5.76 and 7.26, pi H^2 n = 26.0 and 41.4,
 // rounded to 6, 26 and 7.5, 41. A uniform lattice then has the density
-// right to 0.6% or better in every dimension (tests/kernel.rs).
+// right to 0.6% or better in every dimension (tests/suite/kernel.rs).
 
 impl Kernel for WendlandC2 {
     const NAME: &'static str = "wendland-c2";

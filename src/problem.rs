@@ -50,6 +50,18 @@ impl Problem {
         }
     }
 
+    /// One line on what the problem is (the command line's help).
+    pub fn about(self) -> &'static str {
+        match self {
+            Problem::Sod => "Shock tube along x (Sod's states unless --left/--right), 1D or 2D",
+            Problem::Sedov => "Sedov-Taylor point explosion, 2D or 3D",
+            Problem::Kh => "Kelvin-Helmholtz instability, 2D",
+            Problem::Gresho => "Gresho-Chan vortex, 2D",
+            Problem::Noh => "Noh implosion, 1D/2D/3D",
+            Problem::Uniform => "Periodic box at rest at uniform density (the benchmark problem)",
+        }
+    }
+
     /// Particles per axis when none are asked for.
     pub fn default_n(self, dim: usize) -> usize {
         match (self, dim) {

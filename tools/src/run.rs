@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context};
+use clap::builder::TypedValueParser;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use simd_sph::ic::{self, Setup, State};
@@ -25,21 +26,17 @@ use crate::options::{self, HConvArg, MapFieldArg, SnapFormatArg};
 use crate::ranks::Ranks;
 use crate::reference::{self, Reference, Tube};
 
-/// The built-in problems.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Problem {
-    /// Shock tube along x (Sod's states unless --left/--right), 1D or 2D.
-    Sod,
-    /// Sedov-Taylor point explosion, 2D or 3D.
-    Sedov,
-    /// Kelvin-Helmholtz instability, 2D.
-    Kh,
-    /// Gresho-Chan vortex, 2D.
-    Gresho,
-    /// Noh implosion, 1D/2D/3D.
-    Noh,
-    /// Periodic box at rest at uniform density (the benchmark problem).
-    Uniform,
+/// The built-in problems are the library's (`simd_sph::problem::Problem`):
+/// the command line reads their names and shows their one-line help.
+pub use simd_sph::problem::Problem;
+
+/// Parses a problem's name, offering every name with its help.
+fn problem_value() -> impl TypedValueParser<Value = Problem> {
+    let names = Problem::ALL.map(|p| clap::builder::PossibleValue::new(p.name()).help(p.about()));
+    clap::builder::PossibleValuesParser::new(names).map(|name| {
+        name.parse::<Problem>()
+            .expect("the parser offers only problem names")
+    })
 }
 
 /// Particle arrangement of the built-in problems (`--lattice`).
@@ -124,7 +121,7 @@ pub enum TimestepName {
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
     /// The problem; omit it with --ic.
-    #[arg(value_enum, required_unless_present = "ic")]
+    #[arg(value_parser = problem_value(), required_unless_present = "ic")]
     pub problem: Option<Problem>,
     /// Start from the particles of a snapshot: CSV (columns id, x[, y[, z]],
     /// vx[, vy[, vz]], m, [h,] [rho,] u[, p]) or HDF5 in the SWIFT/GADGET
@@ -340,19 +337,6 @@ fn state(name: &str, v: &Option<Vec<f64>>, default: State) -> anyhow::Result<Sta
 
 use simd_sph::problem::{self, ProblemOptions, SOD_LEFT, SOD_RIGHT};
 
-impl From<Problem> for problem::Problem {
-    fn from(p: Problem) -> Self {
-        match p {
-            Problem::Sod => problem::Problem::Sod,
-            Problem::Sedov => problem::Problem::Sedov,
-            Problem::Kh => problem::Problem::Kh,
-            Problem::Gresho => problem::Problem::Gresho,
-            Problem::Noh => problem::Problem::Noh,
-            Problem::Uniform => problem::Problem::Uniform,
-        }
-    }
-}
-
 /// The box of initial conditions: --box, else the file's periodic axes
 /// (length L from the file, starting at 0, or at -L/2 when the particles
 /// lie in [-L/2, L/2) as in simd-sph's own centred problems).
@@ -423,11 +407,8 @@ fn setup<T: Real, const D: usize>(
         ));
     }
     let problem = args.problem.expect("clap requires a problem without --ic");
-    if problem::Problem::from(problem).only_2d() && D != 2 {
-        bail!(
-            "the {} problem is two-dimensional: use --dim 2",
-            problem::Problem::from(problem)
-        );
+    if problem.only_2d() && D != 2 {
+        bail!("the {} problem is two-dimensional: use --dim 2", problem);
     }
     if args.lattice.is_some() && matches!(problem, Problem::Sod | Problem::Uniform) {
         bail!("--lattice applies to sedov, gresho, kh and noh");
@@ -442,7 +423,7 @@ fn setup<T: Real, const D: usize>(
         left: state("left", &args.left, SOD_LEFT)?,
         right: state("right", &args.right, SOD_RIGHT)?,
     };
-    let s: Setup<T, D> = problem::setup(problem.into(), &options)?;
+    let s: Setup<T, D> = problem::setup(problem, &options)?;
     let name = format!("{problem:?}").to_lowercase();
     Ok((s, name))
 }
@@ -607,10 +588,7 @@ fn config(args: &RunArgs, dim: usize, gamma: f64) -> Config {
         Some(TimestepName::Global) => c.timestep = TimeStepping::Global,
         Some(TimestepName::Bins) => c.timestep = TimeStepping::Bins,
         None => {
-            if let Some(t) = args
-                .problem
-                .and_then(|p| problem::Problem::from(p).default_timestep())
-            {
+            if let Some(t) = args.problem.and_then(|p| p.default_timestep()) {
                 c.timestep = t;
             }
         }

@@ -36,6 +36,16 @@ pub fn fails(args: &[&str]) -> String {
     stderr
 }
 
+/// The tests that touch HDF5 take turns, across all the files of the test
+/// binary: the HDF5 C library misbehaves when one process opens files from
+/// several threads at once, and a child process started while another test
+/// has an HDF5 file open inherits its descriptor (libhdf5 does not set
+/// close-on-exec) and with it the file lock.
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// A fresh scratch directory for one test (removed first, not created).
 pub fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("simd-sph-cli-{}-{name}", std::process::id()));

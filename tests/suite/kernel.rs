@@ -5,7 +5,7 @@
 //! support radius), lanes against scalars, the run-time choice, and the
 //! neighbour targets on a lattice.
 
-mod common;
+use crate::common;
 
 use simd_sph::kernel;
 use std::f64::consts::PI;

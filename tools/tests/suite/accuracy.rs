@@ -2,9 +2,7 @@
 //! printed, sane, and the same after a checkpoint resume. The metrics
 //! themselves are checked on hand-made particles in src/accuracy.rs.
 
-mod common;
-
-use common::{dir, ok, read, s};
+use crate::common::{dir, ok, read, s};
 
 /// The number after `label` in the summary line starting with it.
 fn figure(summary: &str, label: &str, skip: usize) -> f64 {

@@ -4,7 +4,7 @@
 //! call here runs under `catch_unwind`, and a panic fails the test with
 //! the call that caused it.
 
-mod common;
+use crate::common;
 
 use simd_sph::grid::CellGrid;
 use simd_sph::ic::{self, State};

@@ -3,15 +3,15 @@
 //! Saitoh-Makino limiter and its wake-up, and the bookkeeping (threads,
 //! resume, dimensions).
 //!
-//! `cargo test --release --test bins -- --nocapture` prints the measured
+//! `cargo test --release --test suite bins:: -- --nocapture` prints the measured
 //! figures (`FIGURE bins: ...`).
 
-mod common;
+use crate::common;
 
-use simd_sph::exact::riemann::{RiemannSolution, State};
+use simd_sph::exact::riemann::State;
 use simd_sph::exact::sedov::Sedov;
 use simd_sph::timebins::TICKS;
-use simd_sph::{ic, Config, Particles, Real, Simulation, TimeStepping};
+use simd_sph::{ic, Config, Particles, Simulation, TimeStepping};
 
 const GAMMA: f64 = 5.0 / 3.0;
 
@@ -78,81 +78,17 @@ fn run_to<const D: usize>(sim: &mut Simulation<f64, D>, t_end: f64) -> Run {
     r
 }
 
-/// Mean density in radial bins of width `dr` out to `r_max` (as tests/sedov.rs).
-fn radial_profile(pos: &[Vec<f64>; 2], rho: &[f64], dr: f64, r_max: f64) -> Vec<f64> {
-    let bins = (r_max / dr) as usize;
-    let mut sum = vec![0.0; bins];
-    let mut count = vec![0usize; bins];
-    for i in 0..rho.len() {
-        let r = (pos[0][i] * pos[0][i] + pos[1][i] * pos[1][i]).sqrt();
-        let b = (r / dr) as usize;
-        if b < bins {
-            sum[b] += rho[i];
-            count[b] += 1;
-        }
-    }
-    sum.iter()
-        .zip(&count)
-        .map(|(&s, &c)| if c > 0 { s / c as f64 } else { 0.0 })
-        .collect()
-}
-
-/// Radius of the density peak: the largest bin, refined by the vertex of
-/// the parabola through it and its two neighbours (as tests/sedov.rs).
-/// Returns (radius, peak).
-fn peak(profile: &[f64], dr: f64) -> (f64, f64) {
-    let (k, &top) = profile
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .unwrap();
-    let centre = |b: f64| (b + 0.5) * dr;
-    if k == 0 || k + 1 >= profile.len() {
-        return (centre(k as f64), top);
-    }
-    let (l, m, r) = (profile[k - 1], profile[k], profile[k + 1]);
-    let denom = l - 2.0 * m + r;
-    let shift = if denom < 0.0 {
-        0.5 * (l - r) / denom
-    } else {
-        0.0
-    };
-    (centre(k as f64 + shift.clamp(-0.5, 0.5)), top)
-}
-
 /// Shock radius (density peak) of a 2D Sedov run with `n` per side, and
 /// its relative error against `exact::sedov`.
 fn shock_radius(sim: &Simulation<f64, 2>, n: usize, t: f64) -> (f64, f64, f64) {
     let p = &sim.particles;
     let dx = 1.0 / n as f64;
-    let (r_peak, rho_peak) = peak(&radial_profile(&p.pos, &p.rho, dx, 0.5), dx);
+    let (r_peak, rho_peak) = common::peak(&common::radial_profile(&p.pos, &p.rho, dx, 0.5), dx);
     let r_exact = Sedov::new(2, GAMMA, 1.0, 1.0)
         .unwrap()
         .shock_radius(t)
         .unwrap();
     (r_peak, (r_peak - r_exact) / r_exact, rho_peak)
-}
-
-/// Every field of `got` equals `want` bit for bit (ids and the step ticks
-/// too); names the first that differs.
-fn assert_bitwise<T: Real, const D: usize>(
-    what: &str,
-    got: &Particles<T, D>,
-    want: &Particles<T, D>,
-) {
-    assert_eq!(got.id, want.id, "{what}: ids differ");
-    assert_eq!(
-        got.step_begin, want.step_begin,
-        "{what}: step_begin differs"
-    );
-    assert_eq!(got.step_end, want.step_end, "{what}: step_end differs");
-    let (mut g, mut w) = (got.clone(), want.clone());
-    for ((name, a), (_, b)) in g.real_fields_mut().into_iter().zip(w.real_fields_mut()) {
-        if let Some(i) = (0..a.len()).find(|&i| a[i].to_f64().to_bits() != b[i].to_f64().to_bits())
-        {
-            panic!("{what}: field {name} particle {i}: {} vs {}", a[i], b[i]);
-        }
-    }
 }
 
 // ---------------------------------------------------------------------------
@@ -278,31 +214,6 @@ const SOD_T: f64 = 0.2;
 const SOD_LEFT: State = State::new(1.0, 0.0, 1.0);
 const SOD_RIGHT: State = State::new(0.125, 0.0, 0.1);
 
-/// The exact solution in the periodic tube [-1, 1) (as tests/sod.rs).
-struct Tube {
-    centre: RiemannSolution,
-    ends: RiemannSolution,
-}
-
-impl Tube {
-    fn new() -> Self {
-        Tube {
-            centre: RiemannSolution::new(SOD_LEFT, SOD_RIGHT, SOD_GAMMA).unwrap(),
-            ends: RiemannSolution::new(SOD_RIGHT, SOD_LEFT, SOD_GAMMA).unwrap(),
-        }
-    }
-
-    fn at(&self, x: f64, t: f64) -> State {
-        if x.abs() < 0.5 {
-            self.centre.sample(x, 0.0, t).unwrap()
-        } else if x > 0.0 {
-            self.ends.sample(x, 1.0, t).unwrap()
-        } else {
-            self.ends.sample(x, -1.0, t).unwrap()
-        }
-    }
-}
-
 fn sod_sim(n_left: usize, cfg: Config) -> Simulation<f64, 1> {
     let st = |s: State| ic::State {
         rho: s.rho,
@@ -315,7 +226,7 @@ fn sod_sim(n_left: usize, cfg: Config) -> Simulation<f64, 1> {
 
 /// Mean |rho - rho_exact| over |x| < 0.4 (tests/sod.rs's window).
 fn sod_l1(sim: &Simulation<f64, 1>) -> f64 {
-    let tube = Tube::new();
+    let tube = common::Tube::new(SOD_LEFT, SOD_RIGHT, SOD_GAMMA);
     let p = &sim.particles;
     let (mut n, mut l1) = (0usize, 0.0);
     for i in 0..p.len() {
@@ -698,7 +609,7 @@ fn bins_bitwise_for_thread_counts() {
         assert_eq!(other.time.to_bits(), one.time.to_bits(), "time differs");
         assert_eq!(other.block, one.block, "block differs");
         assert_eq!(other.updates, one.updates, "updates differ");
-        assert_bitwise(
+        common::assert_bitwise(
             &format!("{threads} threads"),
             &other.particles,
             &one.particles,
@@ -779,7 +690,7 @@ fn resume_with_bins_bitwise() {
         sim.next_dt.to_bits(),
         "next_dt differs"
     );
-    assert_bitwise("resumed", &resumed.particles, &sim.particles);
+    common::assert_bitwise("resumed", &resumed.particles, &sim.particles);
 }
 
 // ---------------------------------------------------------------------------

@@ -14,12 +14,12 @@
 //! SIMD_SPH_REQUIRE_SWIFTSIMIO=1 (CI), where that fails them.
 #![cfg(feature = "hdf5")]
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{dir, ok, s};
+use crate::common::{dir, ok, s};
 
 fn python() -> PathBuf {
     if let Some(p) = std::env::var_os("SIMD_SPH_SWIFTSIMIO_PYTHON") {

@@ -5,7 +5,7 @@
 //! a spread of h, with cells of one and of half a support radius, and with
 //! only 2 or 3 cells per periodic axis (support close to half the box).
 
-mod common;
+use crate::common;
 
 use simd_sph::domain::Domain;
 use simd_sph::engine::{self, Accum, Engine, Geometry, Interaction};

@@ -7,7 +7,7 @@
 //! resolved by many bins, and it stays well inside the box (0.24 from the
 //! edge, where the cold background is still at rest).
 
-mod common;
+use crate::common;
 
 use simd_sph::exact::sedov::Sedov;
 use simd_sph::{ic, Config, Simulation};
@@ -15,47 +15,6 @@ use simd_sph::{ic, Config, Simulation};
 const GAMMA: f64 = 5.0 / 3.0;
 const N: usize = 128;
 const T_END: f64 = 0.05;
-
-/// Mean density in radial bins of width `dr` out to `r_max`.
-fn radial_profile(pos: &[Vec<f64>; 2], rho: &[f64], dr: f64, r_max: f64) -> Vec<f64> {
-    let bins = (r_max / dr) as usize;
-    let mut sum = vec![0.0; bins];
-    let mut count = vec![0usize; bins];
-    for i in 0..rho.len() {
-        let r = (pos[0][i] * pos[0][i] + pos[1][i] * pos[1][i]).sqrt();
-        let b = (r / dr) as usize;
-        if b < bins {
-            sum[b] += rho[i];
-            count[b] += 1;
-        }
-    }
-    sum.iter()
-        .zip(&count)
-        .map(|(&s, &c)| if c > 0 { s / c as f64 } else { 0.0 })
-        .collect()
-}
-
-/// Radius of the density peak: the largest bin, refined by the vertex of
-/// the parabola through it and its two neighbours. Returns (radius, peak).
-fn peak(profile: &[f64], dr: f64) -> (f64, f64) {
-    let (k, &top) = profile
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .unwrap();
-    let centre = |b: f64| (b + 0.5) * dr;
-    if k == 0 || k + 1 >= profile.len() {
-        return (centre(k as f64), top);
-    }
-    let (l, m, r) = (profile[k - 1], profile[k], profile[k + 1]);
-    let denom = l - 2.0 * m + r;
-    let shift = if denom < 0.0 {
-        0.5 * (l - r) / denom
-    } else {
-        0.0
-    };
-    (centre(k as f64 + shift.clamp(-0.5, 0.5)), top)
-}
 
 #[test]
 fn sedov_2d_shock_radius_and_energy() {
@@ -80,8 +39,8 @@ fn sedov_2d_shock_radius_and_energy() {
 
     let p = &sim.particles;
     let dx = 1.0 / N as f64;
-    let profile = radial_profile(&p.pos, &p.rho, dx, 0.5);
-    let (r_peak, rho_peak) = peak(&profile, dx);
+    let profile = common::radial_profile(&p.pos, &p.rho, dx, 0.5);
+    let (r_peak, rho_peak) = common::peak(&profile, dx);
     let r_exact = 1.1538 * (1.0 * T_END * T_END / 1.0f64).powf(0.25);
     let err = (r_peak - r_exact) / r_exact;
     // The same radius from the exact solution module (its own xi0).

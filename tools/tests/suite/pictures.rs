@@ -3,12 +3,10 @@
 //! radius, the mass in a column projection), have the promised size, and
 //! bad snapshots end in a message naming the file.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use common::{dir, fails, ok, read, s};
+use crate::common::{dir, fails, ok, read, s};
 use simd_sph::exact::sedov::Sedov;
 
 /// One 2D Sedov run (64^2 particles, E = 1, rho = 1, gamma = 5/3, to

@@ -11,7 +11,7 @@
 //!
 //! CI runs `CASES` cases per property; for a longer local search set the
 //! environment variable, e.g.
-//! `PROPTEST_CASES=5000 cargo test --release --test fuzz_simulation`.
+//! `PROPTEST_CASES=5000 cargo test --release --test suite fuzz_simulation::`.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, Once};

@@ -7,9 +7,9 @@
 //! conduction removes the pressure blip of a contact discontinuity, and
 //! the grad-h terms keep the entropy of a smooth flow whose h varies.
 
-mod common;
+use crate::common;
 
-use common::{assert_close, particles, tol, Layout};
+use crate::common::{assert_close, particles, tol, Layout};
 use simd_sph::ic::{self, State};
 use simd_sph::{Config, Real, Simulation, ViscosityForm};
 

@@ -1,9 +1,7 @@
 //! Initial conditions as other codes write them: positions on or beyond
 //! the periodic box edge (SWIFT wraps them) and SWIFT's smoothing length.
 
-mod common;
-
-use common::{dir, fails, read, s, simd_sph};
+use crate::common::{dir, fails, read, s, simd_sph};
 
 /// A 16 x 16 lattice at x = i/16, y = j/16 for j = 1..=16, so that the
 /// last row lies exactly on the upper edge y = 1 (as SWIFT's
@@ -22,14 +20,6 @@ fn edge_lattice() -> Vec<(u64, f64, f64)> {
     rows[1].1 = 0.75 - 1.0;
     rows[2].1 = 0.5 + 3.0;
     rows
-}
-
-/// The tests take turns: a child process started while another test has
-/// an HDF5 file open inherits its descriptor (libhdf5 does not set
-/// close-on-exec) and with it the file lock.
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Particles with y = 1 (16) plus the two shifted in x.
@@ -122,7 +112,7 @@ fn check_wrapped(out: &std::path::Path, stderr: &str) {
 
 #[test]
 fn csv_positions_on_and_beyond_the_periodic_edge_are_wrapped() {
-    let _serial = serial();
+    let _serial = crate::common::serial();
     let d = dir("wrap-csv");
     std::fs::create_dir_all(&d).unwrap();
     let ic = d.join("edge.csv");
@@ -176,7 +166,7 @@ mod hdf5_ic {
 
     #[test]
     fn hdf5_positions_on_and_beyond_the_periodic_edge_are_wrapped() {
-        let _serial = serial();
+        let _serial = crate::common::serial();
         let d = dir("wrap-hdf5");
         std::fs::create_dir_all(&d).unwrap();
         let ic = d.join("edge.hdf5");
@@ -199,7 +189,7 @@ mod hdf5_ic {
     /// default for an HDF5 file without a marker, and said so.
     #[test]
     fn hdf5_swift_smoothing_length_convention_on_the_command_line() {
-        let _serial = serial();
+        let _serial = crate::common::serial();
         let d = dir("h-conv");
         std::fs::create_dir_all(&d).unwrap();
         let ic = d.join("swift.hdf5");

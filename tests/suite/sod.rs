@@ -9,7 +9,7 @@
 //! particles between the two wave systems, which must still hold the
 //! undisturbed states.
 
-mod common;
+use crate::common;
 
 use simd_sph::exact::riemann::{RiemannSolution, State, Wave};
 use simd_sph::{ic, Config, Simulation};
@@ -37,40 +37,6 @@ fn front_speeds(sol: &RiemannSolution) -> (f64, f64) {
     (edge(sol.left_wave()), edge(sol.right_wave()))
 }
 
-/// The exact solution in the whole periodic tube: the Sod problem at
-/// x = 0 for |x| < 1/2, the mirrored one (right | left) at x = +-1 beyond.
-struct Tube {
-    centre: RiemannSolution,
-    ends: RiemannSolution,
-}
-
-impl Tube {
-    fn new() -> Self {
-        Tube {
-            centre: RiemannSolution::new(LEFT, RIGHT, GAMMA).unwrap(),
-            ends: RiemannSolution::new(RIGHT, LEFT, GAMMA).unwrap(),
-        }
-    }
-
-    fn at(&self, x: f64, t: f64) -> State {
-        if x.abs() < 0.5 {
-            self.centre.sample(x, 0.0, t).unwrap()
-        } else if x > 0.0 {
-            self.ends.sample(x, 1.0, t).unwrap()
-        } else {
-            self.ends.sample(x, -1.0, t).unwrap()
-        }
-    }
-
-    /// The undisturbed state at x if the whole interval [x - w, x + w] is
-    /// still untouched by any wave at time t.
-    fn quiet(&self, x: f64, w: f64, t: f64) -> Option<State> {
-        [LEFT, RIGHT]
-            .into_iter()
-            .find(|&s| [x - w, x, x + w].iter().all(|&y| self.at(y, t) == s))
-    }
-}
-
 /// Figures of one run.
 struct Figures {
     l1_rho: f64,
@@ -96,7 +62,7 @@ fn run_with<const D: usize>(n_left: usize, config: Config) -> Figures {
     let s = ic::shock_tube::<f64, D>(n_left, ic_state(LEFT), ic_state(RIGHT), GAMMA).unwrap();
     let mut sim = Simulation::new(s.particles, s.domain, config).unwrap();
     sim.run_until(T_END, |_, _| true).unwrap();
-    let tube = Tube::new();
+    let tube = common::Tube::new(LEFT, RIGHT, GAMMA);
     let p = &sim.particles;
     let (mut n, mut l1_rho, mut l1_v, mut l1_p) = (0usize, 0.0, 0.0, 0.0);
     let (mut quiet_p, mut quiet_rho, mut quiet_count) = (0.0f64, 0.0f64, 0usize);
@@ -183,7 +149,7 @@ fn report(name: &str, r: &Figures) {
 /// waves of the first stay inside |x| < 1/2 (so `Tube::at` is exact).
 #[test]
 fn tube_ends_stay_clear_of_the_window() {
-    let tube = Tube::new();
+    let tube = common::Tube::new(LEFT, RIGHT, GAMMA);
     let (slow, fast) = front_speeds(&tube.centre);
     let (end_slow, end_fast) = front_speeds(&tube.ends);
     let (centre_lo, centre_hi) = (slow * T_END, fast * T_END);

@@ -1,8 +1,6 @@
 //! The `simd-sph` command line end to end: runs, restarts and bad input.
 
-mod common;
-
-use common::{dir, fails, ok, read, simd_sph};
+use crate::common::{dir, fails, ok, read, simd_sph};
 
 /// A run interrupted after a checkpoint and resumed ends bitwise identical
 /// (final.csv holds every value in round-trip precision) to an

@@ -2,9 +2,12 @@
 //! between steps (cleared, not freed; grown only when the problem needs
 //! more), so a long run does not churn the allocator.
 //!
-//! One `#[test]` only: the counting allocator is process-wide, and a second
-//! test running in parallel would be counted too. `ALLOC_BACKTRACE=1`
-//! prints where each counted allocation comes from.
+//! The counting allocator is process-wide, and a test running in parallel
+//! would be counted too: so the one test here runs itself again in a fresh
+//! process of this test binary, alone (`--exact`, one test thread), and
+//! counts there. It is installed for the whole binary but counts nothing
+//! until that test arms it. `ALLOC_BACKTRACE=1` prints where each counted
+//! allocation comes from.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -203,8 +206,15 @@ fn check<T: Real, const D: usize>(name: &str, setup: Setup<T, D>) -> Vec<String>
     failures
 }
 
+/// Set in the child process that runs the test alone.
+const ALONE: &str = "SIMD_SPH_ALLOCATIONS_ALONE";
+
 #[test]
 fn steady_state_steps_do_not_allocate() {
+    if std::env::var_os(ALONE).is_none() {
+        run_alone("allocations::steady_state_steps_do_not_allocate");
+        return;
+    }
     TRACE.store(
         std::env::var_os("ALLOC_BACKTRACE").is_some(),
         Ordering::Relaxed,
@@ -214,4 +224,25 @@ fn steady_state_steps_do_not_allocate() {
     failures.extend(check::<f64, 3>("3D moving box f64", moving_box(14)));
     failures.extend(check::<f32, 3>("3D moving box f32", moving_box(14)));
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Runs the test `name` of this binary in a child process, alone, and
+/// passes on its output and its verdict.
+fn run_alone(name: &str) {
+    let out = std::process::Command::new(std::env::current_exe().expect("the test binary"))
+        .args([name, "--exact", "--test-threads=1", "--nocapture"])
+        .env(ALONE, "1")
+        .output()
+        .expect("the test binary runs again");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    println!("{stdout}");
+    eprintln!("{stderr}");
+    assert!(out.status.success(), "{name} failed in its own process");
+    assert!(
+        stdout.contains("1 passed"),
+        "{name} did not run in its own process"
+    );
 }

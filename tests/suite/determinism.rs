@@ -1,13 +1,11 @@
 //! Results are bitwise independent of the number of threads: the engine's
 //! passes with many small chunks, and a 20-step run compared field by field.
 
-mod common;
-
-use common::{particles, Layout};
+use crate::common::{particles, Layout};
 use simd_sph::density::Density;
 use simd_sph::engine::{Engine, Geometry};
 use simd_sph::force::Force;
-use simd_sph::{Config, Num, Particles, Real, Simulation};
+use simd_sph::{Config, Num, Real, Simulation};
 
 fn pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new()
@@ -18,22 +16,6 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 
 fn bits<T: Real>(v: &[T]) -> Vec<u64> {
     v.iter().map(|x| x.to_f64().to_bits()).collect()
-}
-
-/// Every field of `got` equals `want` bit for bit; names the first that differs.
-fn assert_bitwise<T: Real, const D: usize>(
-    what: &str,
-    got: &Particles<T, D>,
-    want: &Particles<T, D>,
-) {
-    assert_eq!(got.id, want.id, "{what}: ids differ");
-    let (mut g, mut w) = (got.clone(), want.clone());
-    for ((name, a), (_, b)) in g.real_fields_mut().into_iter().zip(w.real_fields_mut()) {
-        if let Some(i) = (0..a.len()).find(|&i| a[i].to_f64().to_bits() != b[i].to_f64().to_bits())
-        {
-            panic!("{what}: field {name} particle {i}: {} vs {}", a[i], b[i]);
-        }
-    }
 }
 
 /// Density and force passes (and a gather) of the engine on lanes `V`, run
@@ -114,7 +96,7 @@ fn twenty_steps_do_not_depend_on_threads() {
     for threads in [2, 3] {
         let other = run::<f32, 2>(96, true, threads);
         assert_eq!(other.time.to_bits(), one.time.to_bits(), "time differs");
-        assert_bitwise(
+        crate::common::assert_bitwise(
             &format!("2D f32 lanes, {threads} threads"),
             &other.particles,
             &one.particles,
@@ -122,5 +104,5 @@ fn twenty_steps_do_not_depend_on_threads() {
     }
     let one = run::<f64, 2>(32, false, 1);
     let other = run::<f64, 2>(32, false, 2);
-    assert_bitwise("2D f64 scalar, 2 threads", &other.particles, &one.particles);
+    crate::common::assert_bitwise("2D f64 scalar, 2 threads", &other.particles, &one.particles);
 }

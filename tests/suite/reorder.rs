@@ -4,7 +4,7 @@
 //! Morton order of their cells, and every cell is the contiguous range
 //! `cell_start..cell_end`.
 
-mod common;
+use crate::common;
 
 use simd_sph::domain::Domain;
 use simd_sph::grid::CellGrid;

@@ -7,6 +7,9 @@
 use simd_sph::ic::{lattice_points, Lattice, SplitMix64};
 use simd_sph::{Domain, Particles, Real};
 
+mod exact;
+pub use exact::{peak, radial_profile, Tube};
+
 /// `|actual - expected| <= tol` (absolute), printing both numbers, their
 /// difference and the tolerance when it fails; extra arguments are a
 /// `format!` context.
@@ -166,5 +169,30 @@ pub fn tol<T: Real>() -> f64 {
         1e-4
     } else {
         1e-10
+    }
+}
+
+/// Every field of `got` equals `want` bit for bit, the ids (the order) and
+/// the step ticks too; names the first field and particle that differ.
+pub fn assert_bitwise<T: Real, const D: usize>(
+    what: &str,
+    got: &Particles<T, D>,
+    want: &Particles<T, D>,
+) {
+    assert_eq!(got.id, want.id, "{what}: ids (the order) differ");
+    assert_eq!(
+        got.step_begin, want.step_begin,
+        "{what}: steps' beginnings differ"
+    );
+    assert_eq!(got.step_end, want.step_end, "{what}: steps' ends differ");
+    let (mut g, mut w) = (got.clone(), want.clone());
+    for ((name, a), (_, b)) in g.real_fields_mut().into_iter().zip(w.real_fields_mut()) {
+        if let Some(i) = (0..a.len()).find(|&i| a[i].to_f64().to_bits() != b[i].to_f64().to_bits())
+        {
+            panic!(
+                "{what}: field {name} of particle {i} (id {}): {} vs {}",
+                got.id[i], a[i], b[i]
+            );
+        }
     }
 }

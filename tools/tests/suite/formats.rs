@@ -3,12 +3,10 @@
 //! SWIFT/GADGET initial conditions, and a build without HDF5 says which
 //! feature it lacks.
 
-mod common;
-
 use std::collections::HashMap;
 use std::path::Path;
 
-use common::{dir, fails, ok, read, s};
+use crate::common::{dir, fails, ok, read, s};
 use simd_sph_formats::csv;
 
 /// Decodes standard base64 (RFC 4648, padded).
@@ -70,16 +68,9 @@ fn read_vtu(p: &Path) -> (usize, HashMap<String, Vec<f64>>) {
 
 /// CSV and VTK snapshots (and HDF5 with the feature) of one run hold the
 /// same particles; the CSV ones keep time and box in their comment line.
-/// The HDF5 C library misbehaves when one process opens files from several
-/// threads at once: the tests that touch HDF5 in this process take turns.
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock().unwrap_or_else(|e| e.into_inner())
-}
-
 #[test]
 fn snapshot_formats_read_back() {
-    let _serial = serial();
+    let _serial = crate::common::serial();
     let d = dir("formats");
     let mut formats = "csv,vtk".to_string();
     if cfg!(feature = "hdf5") {
@@ -236,7 +227,7 @@ mod hdf5_ic {
     /// the file, h is estimated.
     #[test]
     fn hdf5_initial_conditions_run() {
-        let _serial = super::serial();
+        let _serial = crate::common::serial();
         let d = dir("hdf5-ic");
         std::fs::create_dir_all(&d).unwrap();
         for (name, make, dim) in [

@@ -36,29 +36,6 @@ fn on_rank<T: Real, const D: usize>(
     Simulation::new_distributed(share(p, r, ranks), domain, config.clone(), comm)
 }
 
-fn assert_bitwise<T: Real, const D: usize>(
-    what: &str,
-    got: &Particles<T, D>,
-    want: &Particles<T, D>,
-) {
-    assert_eq!(got.id, want.id, "{what}: ids (the order) differ");
-    assert_eq!(
-        got.step_begin, want.step_begin,
-        "{what}: steps' beginnings differ"
-    );
-    assert_eq!(got.step_end, want.step_end, "{what}: steps' ends differ");
-    let (mut g, mut w) = (got.clone(), want.clone());
-    for ((name, a), (_, b)) in g.real_fields_mut().into_iter().zip(w.real_fields_mut()) {
-        if let Some(i) = (0..a.len()).find(|&i| a[i].to_f64().to_bits() != b[i].to_f64().to_bits())
-        {
-            panic!(
-                "{what}: field {name} of particle {i} (id {}): {} vs {}",
-                got.id[i], a[i], b[i]
-            );
-        }
-    }
-}
-
 /// `steps` steps of `problem` (`side` particles along x) in one process
 /// and on each number of `ranks`: every field of every particle, the
 /// diagnostics, time and counters agree bit for bit.
@@ -159,7 +136,7 @@ fn same_on_ranks_with<T: Real, const D: usize>(
             match whole {
                 Some(w) => {
                     assert_eq!(r, 0, "{what}: gathered off rank 0");
-                    assert_bitwise(&what, &w.particles, &serial.particles);
+                    crate::common::assert_bitwise(&what, &w.particles, &serial.particles);
                     assert_eq!(w.block, serial.block, "{what}: the block of time bins");
                     assert_eq!(
                         w.next_dt.to_bits(),

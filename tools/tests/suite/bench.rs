@@ -3,9 +3,7 @@
 //! numbers belong), and the Sedov job is the one `simd-sph run` runs.
 //! Timings are not checked: they depend on the machine and its load.
 
-mod common;
-
-use common::{dir, fails, ok, s};
+use crate::common::{dir, fails, ok, s};
 
 /// The Markdown table rows of `out` (header, separator, rows), as cells.
 fn table(out: &str) -> Vec<Vec<&str>> {

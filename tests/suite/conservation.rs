@@ -3,7 +3,7 @@
 //! exactly, total energy in a smooth run to the time-integration error, and
 //! F_ab = -F_ba with the pair's energy exchange balanced, pair by pair.
 
-mod common;
+use crate::common;
 
 use simd_sph::domain::Domain;
 use simd_sph::engine::{self, Geometry};

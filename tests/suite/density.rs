@@ -3,7 +3,7 @@
 //! neighbour target, exact interpolation of a linear field and of its
 //! gradient, and the continuity-equation density against summation.
 
-mod common;
+use crate::common;
 
 use simd_sph::ic::{self, Lattice};
 use simd_sph::interpolate::{self, GridSpec};

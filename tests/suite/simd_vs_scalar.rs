@@ -4,9 +4,7 @@
 //! periodic and open, in 1, 2 and 3 dimensions. Cells hold arbitrary counts,
 //! so most blocks have a masked tail; small chunks put many cells in halos.
 
-mod common;
-
-use common::{assert_close, particles, tol, Layout};
+use crate::common::{assert_close, particles, tol, Layout};
 use simd_sph::density::Density;
 use simd_sph::engine::{self, Engine, Geometry};
 use simd_sph::force::Force;
