@@ -1,0 +1,190 @@
+//! Diagnostics and the NaN canary: the conserved quantities of the state
+//! (exact integer sums, the same bits for any order or number of ranks),
+//! and the cheap per-step watch for NaN and infinity that names the first
+//! bad value. Together because one pass over the particles serves both.
+
+use rayon::prelude::*;
+
+use super::{in_pool, Diagnostics, Simulation, MIN_LEN};
+use crate::error::{Error, Result};
+use crate::real::Real;
+
+impl<T: Real, const D: usize> Simulation<T, D> {
+    /// Conserved quantities now.
+    pub fn diagnostics(&self) -> Diagnostics<D> {
+        self.diagnostics_and_canary().0
+    }
+
+    /// The diagnostics, and the sum of every position, h and rho: with the
+    /// velocity and energy sums it is finite unless some value is not, so
+    /// one pass that reads the particles anyway watches for NaN and
+    /// infinity every step.
+    pub(super) fn diagnostics_and_canary(&self) -> (Diagnostics<D>, f64) {
+        let p = &self.particles;
+        // With bins, v and u hold the half-kicked values of each particle's
+        // step; the predicted ones are everybody's at the current time.
+        let (vel, u) = if self.block.is_some() {
+            (&p.vel_pred, &p.u_pred)
+        } else {
+            (&p.vel, &p.u)
+        };
+        // Terms per particle: m, m v, m |v|, m v^2 / 2, m u (slots).
+        const SLOTS: usize = 7;
+        let terms = |i: usize| -> [f64; SLOTS] {
+            let mut t = [0.0; SLOTS];
+            let m = p.mass[i].to_f64();
+            t[0] = m;
+            let mut v2 = 0.0;
+            for k in 0..D {
+                let v = vel[k][i].to_f64();
+                t[1 + k] = m * v;
+                v2 += v * v;
+            }
+            t[1 + D] = m * v2.sqrt();
+            t[2 + D] = 0.5 * m * v2;
+            t[3 + D] = m * u[i].to_f64();
+            t
+        };
+        // Two passes: the largest term of every slot, then the sums in a
+        // unit below it (crate::sums): exact integer sums, so their bits do
+        // not depend on the order of the particles or on how many ranks
+        // hold them.
+        // In parallel: maxima and integer sums combine exactly in any
+        // order (the canary only has to stay finite).
+        let first = |i: usize| -> (f64, [f64; SLOTS]) {
+            let mut canary = p.h[i].to_f64() + p.rho[i].to_f64();
+            for k in 0..D {
+                canary += p.pos[k][i].to_f64();
+            }
+            let mut m = [0.0f64; SLOTS];
+            for (m, t) in m.iter_mut().zip(terms(i)) {
+                *m = if t.is_finite() { t.abs() } else { f64::NAN };
+            }
+            (canary, m)
+        };
+        let larger = |a: (f64, [f64; SLOTS]), b: (f64, [f64; SLOTS])| {
+            let mut m = a.1;
+            for (x, y) in m.iter_mut().zip(b.1) {
+                // NaN (a non-finite term) wins.
+                *x = if x.is_nan() || y.is_nan() {
+                    f64::NAN
+                } else {
+                    x.max(y)
+                };
+            }
+            (a.0 + b.0, m)
+        };
+        let (mut canary, mut max) = in_pool(&self.pool, || {
+            (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(first)
+                .reduce(|| (0.0, [0.0; SLOTS]), larger)
+        });
+        let comm = self.comm();
+        if let Some(c) = comm {
+            max = crate::comm::max_f64(c, max);
+            canary = if crate::comm::any(c, !canary.is_finite()) {
+                f64::NAN
+            } else {
+                0.0
+            };
+        }
+        let unit = max.map(crate::sums::unit_exponent);
+        let mut fixed = in_pool(&self.pool, || {
+            (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|i| {
+                    let t = terms(i);
+                    std::array::from_fn(|k| crate::sums::to_fixed(t[k], unit[k]))
+                })
+                .reduce(
+                    || [0i128; SLOTS],
+                    |a, b| std::array::from_fn(|k| a[k] + b[k]),
+                )
+        });
+        if let Some(c) = comm {
+            let all = crate::comm::gather_values(c, &fixed);
+            fixed = std::array::from_fn(|k| all.iter().map(|r| r[k]).sum());
+        }
+        let sum: [f64; SLOTS] = std::array::from_fn(|k| {
+            if max[k].is_finite() {
+                crate::sums::from_fixed(fixed[k], unit[k])
+            } else {
+                f64::NAN
+            }
+        });
+        let mut d = Diagnostics {
+            time: self.time,
+            dt: 0.0,
+            mass: sum[0],
+            momentum: std::array::from_fn(|k| sum[1 + k]),
+            momentum_scale: sum[1 + D],
+            kinetic: sum[2 + D],
+            thermal: sum[3 + D],
+            total: 0.0,
+        };
+        d.total = d.kinetic + d.thermal;
+        (d, canary)
+    }
+
+    /// The sum of every position, velocity, h, rho and u (in parallel):
+    /// finite unless one of them is not (or the sum overflows, which
+    /// `check_finite` then clears).
+    fn canary(&self) -> f64 {
+        let p = &self.particles;
+        in_pool(&self.pool, || {
+            (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|i| {
+                    let mut s = p.h[i].to_f64() + p.rho[i].to_f64() + p.u[i].to_f64();
+                    for k in 0..D {
+                        s += p.pos[k][i].to_f64() + p.vel[k][i].to_f64();
+                    }
+                    s
+                })
+                .sum()
+        })
+    }
+
+    /// Names the first non-finite value (`check_finite`) where the canary
+    /// says there is one, on any rank.
+    pub(super) fn check_canary(&self, step: u64) -> Result<()> {
+        let bad = !self.canary().is_finite();
+        match self.comm() {
+            None if bad => self.check_finite(step),
+            None => Ok(()),
+            Some(c) if crate::comm::any(c, bad) => self.agreed(self.check_finite(step)),
+            Some(_) => Ok(()),
+        }
+    }
+
+    /// The first position, velocity, h, rho or u that is NaN or infinite,
+    /// as an error naming `step`, the time, the particle and the field.
+    pub(super) fn check_finite(&self, step: u64) -> Result<()> {
+        const POS: [&str; 3] = ["x", "y", "z"];
+        const VEL: [&str; 3] = ["vx", "vy", "vz"];
+        let p = &self.particles;
+        for i in 0..p.len() {
+            let mut fields: Vec<(&'static str, T)> = Vec::with_capacity(2 * D + 3);
+            for k in 0..D {
+                fields.push((POS[k], p.pos[k][i]));
+                fields.push((VEL[k], p.vel[k][i]));
+            }
+            fields.extend([("h", p.h[i]), ("rho", p.rho[i]), ("u", p.u[i])]);
+            if let Some(&(field, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
+                return Err(Error::NonFinite {
+                    step,
+                    time: self.time,
+                    id: p.id[i],
+                    index: i,
+                    field,
+                    value: v.to_f64(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
