@@ -10,12 +10,11 @@
 
 use std::time::Instant;
 
-use crate::config::{AlphaSource, Config, DensityMethod, TimeStepping, ViscosityForm};
+use crate::config::{Config, DensityMethod, TimeStepping};
 use crate::density::{newton_h, Density, DensitySums, FlowDensity, HStep};
 use crate::domain::Domain;
-use crate::engine::{self, Accum, Engine, Geometry, Interaction};
+use crate::engine::{Accum, Engine, Geometry};
 use crate::error::{Error, Result};
-use crate::force::{Force, ForceSums, Scheme};
 use crate::grid::CellGrid;
 use crate::kernel::{unit_ball_volume, CubicSpline, KernelKind, WendlandC2, WendlandC4};
 use crate::particles::Particles;
@@ -24,6 +23,7 @@ use crate::timebins::{self, Block, TICKS};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use passes::Passes;
 use pool::{in_pool, thread_pool, Pool};
 
 /// Particles per rayon task in the per-particle loops: element-wise, so the
@@ -165,7 +165,10 @@ pub struct Simulation<T: Real, const D: usize> {
 
 mod diagnostics;
 mod distributed;
+mod forces;
+mod passes;
 mod pool;
+mod switch;
 
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// Checks the input, estimates h where all h are zero, and computes the
@@ -1082,254 +1085,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         Ok(dt)
     }
 
-    /// CALCFORCES: neighbour structure, density and h, EOS, forces; `dt`
-    /// is the step the time-dependent viscosity advances alpha by.
-    fn calc_forces(&mut self, dt: f64) -> Result<()> {
-        self.stats = StepStats::default();
-        let start = Instant::now();
-        match self.config.density {
-            DensityMethod::Summation => self.summation_density()?,
-            DensityMethod::Continuity => self.continuity_h()?,
-        }
-        self.stats.time_density = start.elapsed().as_secs_f64() - self.stats.time_neighbours;
-        let start = Instant::now();
-        let p = &mut self.particles;
-        let eos = self.config.eos;
-        let n = p.len();
-        let zero = T::splat(Default::default());
-        self.h_inv.resize(n, zero);
-        // The permutation scratch holds P/rho^2 during the force pass.
-        self.scratch.resize(n, zero);
-        let (h_inv, p_rho2) = (&mut self.h_inv, &mut self.scratch);
-        in_pool(&self.pool, || {
-            (
-                p.pressure.par_chunks_mut(MIN_LEN),
-                p.sound_speed.par_chunks_mut(MIN_LEN),
-                (p.rho.par_chunks(MIN_LEN), p.u_pred.par_chunks(MIN_LEN)),
-                (
-                    h_inv.par_chunks_mut(MIN_LEN),
-                    p_rho2.par_chunks_mut(MIN_LEN),
-                ),
-                p.h.par_chunks(MIN_LEN),
-            )
-                .into_par_iter()
-                .for_each(|(pr, c, (rho, u), (hi, pr2), h)| {
-                    eos.apply(rho, u, pr, c);
-                    crate::force::derive(h, rho, pr, hi, pr2);
-                });
-        });
-        if self.config.grad_h {
-            self.update_omega();
-            let (omega, p_rho2) = (&self.particles.omega, &mut self.scratch);
-            in_pool(&self.pool, || {
-                (p_rho2.par_iter_mut(), omega.par_iter())
-                    .into_par_iter()
-                    .with_min_len(MIN_LEN)
-                    .for_each(|(x, &o)| *x = T::from_f64(x.to_f64() / o.to_f64()));
-            });
-        }
-        if self.config.needs_flow() {
-            self.update_strength(dt);
-        }
-        if self.dist.is_some() {
-            // The ghosts' density, pressure, Omega, viscosity and switches
-            // as their owners computed them.
-            self.refresh_ghosts();
-            self.derive_ghosts();
-        }
-        if !self.partial {
-            self.swap_force_outputs();
-        }
-        let p = &self.particles;
-        let cfg = &self.config;
-        let scheme = Scheme {
-            signal_velocity: cfg.viscosity == ViscosityForm::SignalVelocity,
-            strength: cfg.needs_flow().then_some(&p.strength[..]),
-            grad_h: cfg.grad_h,
-            conduction: (cfg.conduction > 0.0)
-                .then(|| (T::from_f64(cfg.conduction), &p.u_pred[..])),
-        };
-        let force = Force::of(p, T::from_f64(cfg.alpha), T::from_f64(cfg.beta))
-            .with_derived(&self.h_inv, &self.scratch)
-            .with_scheme(scheme);
-        let geo = Geometry::of(p);
-        // With bins, a gather over the updated particles (each pair of two
-        // of them evaluated from both sides, which gives exactly opposite
-        // forces: the pair formula is symmetric in its operations), or,
-        // where most are updated, the symmetric pass into scratch outputs.
-        let everybody = !self.partial || 2 * self.stats.active > self.n_total();
-        if !everybody {
-            let start = Instant::now();
-            self.grid.build_full_links();
-            self.stats.time_neighbours += start.elapsed().as_secs_f64();
-        }
-        let run = Passes {
-            simd: self.config.simd,
-            pool: &self.pool,
-            grid: &self.grid,
-        };
-        let (engine, out, list) = (&mut self.engine, &mut self.force_out, &self.updating);
-        macro_rules! with_kernel {
-            ($force:expr) => {{
-                let force = $force;
-                run.pass(engine, geo, &force, everybody, list, out)
-            }};
-        }
-        match cfg.kernel {
-            KernelKind::CubicSpline => with_kernel!(force),
-            KernelKind::WendlandC2 => with_kernel!(force.with_kernel::<WendlandC2>()),
-            KernelKind::WendlandC4 => with_kernel!(force.with_kernel::<WendlandC4>()),
-        }
-        if self.partial {
-            // Only the updated particles take their new values.
-            let (p, out) = (&mut self.particles, &self.force_out);
-            for &i in &self.updating {
-                let i = i as usize;
-                for k in 0..D {
-                    p.acc[k][i] = out[k][i];
-                }
-                p.du_dt[i] = out[D][i];
-                p.drho_dt[i] = out[D + 1][i];
-                p.v_sig[i] = out[D + 2][i];
-            }
-        } else {
-            // The outputs were written into the particles' own buffers, lent
-            // to the pass (no second copy of them is kept).
-            self.swap_force_outputs();
-        }
-        if let Some(ext) = &self.external {
-            let owned = self.owned();
-            let p = &mut self.particles;
-            let mut add = |i: usize| {
-                let id = p.id[i] as usize;
-                for k in 0..D {
-                    p.acc[k][i] += ext[k][id];
-                }
-            };
-            if self.partial {
-                self.updating.iter().for_each(|&i| add(i as usize));
-            } else {
-                // The owned particles (not the ghosts of a distributed run).
-                owned.for_each(add);
-            }
-        }
-        if !self.config.eos.evolves_energy() {
-            self.particles
-                .du_dt
-                .iter_mut()
-                .for_each(|x| *x = T::splat(Default::default()));
-        }
-        if self.dist.is_some() && self.block.is_none() {
-            // With bins the limiter needs them still (`advance_bins`).
-            self.drop_ghosts();
-        }
-        debug_assert_eq!(<ForceSums<T, D> as Accum<T>>::LEN, D + 3);
-        self.stats.time_force = start.elapsed().as_secs_f64();
-        Ok(())
-    }
-
-    /// Omega = 1 + h/(d rho) d rho/dh of the updated particles, from the
-    /// density pass (Springel and Hernquist 2002, in the support-radius h,
-    /// for which the same formula holds); the grad-h form divides P/rho^2
-    /// by it. Kept at or above 0.2: a particle whose density falls steeply
-    /// with h (an isolated one) would otherwise get an unbounded pressure
-    /// force.
-    fn update_omega(&mut self) {
-        let inv_d = 1.0 / D as f64;
-        let (p, drho_dh) = (&mut self.particles, &self.density_out[1]);
-        let omega = |i: usize| {
-            let o = 1.0 + inv_d * p.h[i].to_f64() * drho_dh[i].to_f64() / p.rho[i].to_f64();
-            T::from_f64(o.max(0.2))
-        };
-        if self.partial {
-            for &i in self.updating.iter().chain(&self.ring) {
-                p.omega[i as usize] = omega(i as usize);
-            }
-        } else {
-            let values = &mut self.per_particle;
-            in_pool(&self.pool, || {
-                (0..p.len())
-                    .into_par_iter()
-                    .with_min_len(MIN_LEN)
-                    .map(omega)
-                    .collect_into_vec(values)
-            });
-            std::mem::swap(&mut p.omega, values);
-        }
-    }
-
-    /// The viscosity switches of the updated particles: their alpha (the
-    /// time-dependent viscosity, advanced over their step: `dt`, or with
-    /// bins the step that ends now), div v and strength.
-    fn update_strength(&mut self, dt: f64) {
-        let switch = Switch::of(&self.config, dt);
-        let (p, out) = (&self.particles, &self.density_out);
-        let block = self.block;
-        let list = &self.updating;
-        // The refreshed neighbours (bins) take their strength now, with
-        // their alpha as it is (a step of 0: no time-dependent growth).
-        let ring: &[u32] = if self.partial { &self.ring } else { &[] };
-        let updated = list.len();
-        in_pool(&self.pool, || {
-            list.par_iter()
-                .chain(ring.par_iter())
-                .enumerate()
-                .with_min_len(MIN_LEN)
-                .map(|(j, &i)| {
-                    let i = i as usize;
-                    let rho = p.rho[i].to_f64();
-                    let div = -out[3][i].to_f64() / rho;
-                    let curl = (4..out.len())
-                        .map(|k| out[k][i].to_f64().powi(2))
-                        .sum::<f64>()
-                        .sqrt()
-                        / rho;
-                    let flow = Flow {
-                        div,
-                        div_prev: p.div_v[i].to_f64(),
-                        curl,
-                        c: p.sound_speed[i].to_f64(),
-                        h: p.h[i].to_f64(),
-                    };
-                    let step = match block {
-                        _ if j >= updated => 0.0,
-                        Some(b) => (p.step_end[i] - p.step_begin[i]) as f64 * b.tick_len(),
-                        None => switch.dt,
-                    };
-                    let (a, f) = switch.apply(p.alpha[i].to_f64(), &flow, step);
-                    let alpha = if switch.alpha_min.is_some() {
-                        T::from_f64(a)
-                    } else {
-                        p.alpha[i]
-                    };
-                    (alpha, T::from_f64(div), T::from_f64(a * f))
-                })
-                .collect_into_vec(&mut self.switched)
-        });
-        let p = &mut self.particles;
-        for (&i, &(alpha, div, strength)) in self.updating.iter().zip(&self.switched) {
-            let i = i as usize;
-            p.alpha[i] = alpha;
-            p.div_v[i] = div;
-            p.strength[i] = strength;
-        }
-        for (&i, &(_, _, strength)) in ring.iter().zip(&self.switched[updated..]) {
-            p.strength[i as usize] = strength;
-        }
-    }
-
-    /// Lends the particles' acceleration, du/dt, d rho/dt and v_sig
-    /// buffers to the force pass's outputs, or takes them back (a swap).
-    fn swap_force_outputs(&mut self) {
-        let p = &mut self.particles;
-        for k in 0..D {
-            std::mem::swap(&mut p.acc[k], &mut self.force_out[k]);
-        }
-        std::mem::swap(&mut p.du_dt, &mut self.force_out[D]);
-        std::mem::swap(&mut p.drho_dt, &mut self.force_out[D + 1]);
-        std::mem::swap(&mut p.v_sig, &mut self.force_out[D + 2]);
-    }
-
     /// One density pass: symmetric over everybody, or a gather over the
     /// particles still iterating (`self.active`).
     fn density_pass(&mut self, everybody: bool) {
@@ -1935,158 +1690,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             block: None,
             dist: None,
         }
-    }
-}
-
-/// Runs a pass on the configured path: the lane engine in the simulation's
-/// pool (or rayon's global one), or the sequential scalar reference.
-struct Passes<'a, T: Real, const D: usize> {
-    simd: bool,
-    pool: &'a Pool,
-    grid: &'a CellGrid<T, D>,
-}
-
-impl<T: Real, const D: usize> Passes<'_, T, D> {
-    fn in_pool<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
-        in_pool(self.pool, f)
-    }
-
-    fn symmetric<I: Interaction<T, D>>(
-        &self,
-        engine: &mut Engine<T>,
-        geo: Geometry<'_, T, D>,
-        inter: &I,
-        out: &mut [Vec<T>],
-    ) {
-        if self.simd {
-            let grid = self.grid;
-            self.in_pool(|| engine.symmetric::<T::Lanes, D, I>(grid, geo, inter, out));
-        } else {
-            engine::symmetric_scalar(self.grid, geo, inter, out);
-        }
-    }
-
-    /// A symmetric pass over everybody, or a gather over `list`.
-    fn pass<I: Interaction<T, D>>(
-        &self,
-        engine: &mut Engine<T>,
-        geo: Geometry<'_, T, D>,
-        inter: &I,
-        everybody: bool,
-        list: &[u32],
-        out: &mut [Vec<T>],
-    ) {
-        if everybody {
-            self.symmetric(engine, geo, inter, out);
-        } else {
-            debug_assert!(self.grid.has_full_links());
-            self.gather(engine, geo, inter, list, out);
-        }
-    }
-
-    fn gather<I: Interaction<T, D>>(
-        &self,
-        engine: &mut Engine<T>,
-        geo: Geometry<'_, T, D>,
-        inter: &I,
-        list: &[u32],
-        out: &mut [Vec<T>],
-    ) {
-        if self.simd {
-            let grid = self.grid;
-            self.in_pool(|| engine.gather::<T::Lanes, D, I>(grid, geo, inter, list, out));
-        } else {
-            engine::gather_scalar(self.grid, geo, inter, list, out);
-        }
-    }
-}
-
-/// The viscosity switches of one step: the Balsara factor and the
-/// time-dependent alpha (Morris and Monaghan 1997, or Cullen and Dehnen
-/// 2010).
-struct Switch {
-    balsara: bool,
-    alpha_min: Option<f64>,
-    alpha_max: f64,
-    source: AlphaSource,
-    dt: f64,
-}
-
-/// One particle's flow: div v now and at the last step, |curl v|, c, h.
-struct Flow {
-    div: f64,
-    div_prev: f64,
-    curl: f64,
-    c: f64,
-    h: f64,
-}
-
-/// Relaxation rate of the time-dependent alpha: 1/tau = DECAY c / h, h the
-/// support radius, so alpha falls back over about five support-crossing
-/// times of sound (Morris and Monaghan 1997 take tau = h' / (0.1..0.2 c)
-/// with their h' = h / 2, i.e. DECAY = 0.2..0.4).
-const ALPHA_DECAY: f64 = 0.2;
-
-impl Switch {
-    fn of(config: &Config, dt: f64) -> Self {
-        Switch {
-            balsara: config.balsara,
-            alpha_min: config.alpha_min,
-            alpha_max: config.alpha,
-            source: config.alpha_source,
-            dt,
-        }
-    }
-
-    /// The particle's new alpha and its Balsara factor f (1 when off).
-    /// Morris and Monaghan: d alpha/dt = -(alpha - alpha_min)/tau +
-    /// S (alpha_max - alpha), S = f max(0, -div v), implicitly over dt
-    /// (stable for any dt). Cullen and Dehnen: alpha = max(alpha_loc, the
-    /// old alpha relaxed towards alpha_loc over tau) with alpha_loc =
-    /// alpha_max h^2 A / (h^2 A + c^2), A = f max(0, -d(div v)/dt).
-    fn apply(&self, alpha: f64, flow: &Flow, dt: f64) -> (f64, f64) {
-        let c_over_h = flow.c / flow.h;
-        let f = if self.balsara {
-            let denom = flow.div.abs() + flow.curl + 1e-4 * c_over_h;
-            if denom > 0.0 {
-                flow.div.abs() / denom
-            } else {
-                1.0
-            }
-        } else {
-            1.0
-        };
-        let Some(alpha_min) = self.alpha_min else {
-            return (self.alpha_max, f);
-        };
-        let rate = ALPHA_DECAY * c_over_h;
-        let a = match self.source {
-            AlphaSource::Compression => {
-                let source = f * (-flow.div).max(0.0);
-                (alpha + dt * (alpha_min * rate + source * self.alpha_max))
-                    / (1.0 + dt * (rate + source))
-            }
-            AlphaSource::CompressionRate => {
-                let ddiv = if dt > 0.0 {
-                    (flow.div - flow.div_prev) / dt
-                } else {
-                    0.0
-                };
-                let h2a = flow.h * flow.h * f * (-ddiv).max(0.0);
-                let denom = h2a + flow.c * flow.c;
-                let local = if denom > 0.0 {
-                    self.alpha_max * h2a / denom
-                } else {
-                    0.0
-                };
-                if alpha <= local {
-                    local
-                } else {
-                    local + (alpha - local) * (-dt * rate).exp()
-                }
-            }
-        };
-        (a.clamp(alpha_min, self.alpha_max), f)
     }
 }
 
