@@ -12,6 +12,7 @@
 //! single-process order: bitwise the single-process result, for any
 //! number of ranks.
 
+use super::neighbours::{CELL_MARGIN, REACH_MARGIN};
 use super::*;
 use crate::comm::{self, Comm, Wire};
 use crate::morton;

@@ -11,19 +11,18 @@
 use std::time::Instant;
 
 use crate::config::{Config, DensityMethod, TimeStepping};
-use crate::density::{newton_h, Density, DensitySums, FlowDensity, HStep};
 use crate::domain::Domain;
-use crate::engine::{Accum, Engine, Geometry};
+use crate::engine::Engine;
 use crate::error::{Error, Result};
 use crate::grid::CellGrid;
-use crate::kernel::{unit_ball_volume, CubicSpline, KernelKind, WendlandC2, WendlandC4};
+use crate::kernel::unit_ball_volume;
 use crate::particles::Particles;
 use crate::real::Real;
 use crate::timebins::{self, Block, TICKS};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use passes::Passes;
+use h_solve::density_slots;
 use pool::{in_pool, thread_pool, Pool};
 
 /// Particles per rayon task in the per-particle loops: element-wise, so the
@@ -36,15 +35,6 @@ const MIN_LEN: usize = 4096;
 /// 64 us on 2).
 const SMALL_SYSTEM: usize = 2048;
 
-/// Cells are `CELL_MARGIN` times this quantile of h wide: the typical
-/// particle's support fits one cell, whatever the spread of h (the few
-/// larger h reach further through their own cells' links).
-const CELL_QUANTILE: f64 = 0.9;
-/// See `CELL_QUANTILE`.
-const CELL_MARGIN: f64 = 1.1;
-/// Each cell's links serve h up to this factor times its largest h, so h
-/// may grow a little during the iteration without new links.
-const REACH_MARGIN: f64 = 1.05;
 
 /// Conserved quantities and energies at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,6 +156,8 @@ pub struct Simulation<T: Real, const D: usize> {
 mod diagnostics;
 mod distributed;
 mod forces;
+mod h_solve;
+mod neighbours;
 mod passes;
 mod pool;
 mod switch;
@@ -1085,391 +1077,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         Ok(dt)
     }
 
-    /// One density pass: symmetric over everybody, or a gather over the
-    /// particles still iterating (`self.active`).
-    fn density_pass(&mut self, everybody: bool) {
-        if !everybody {
-            let start = Instant::now();
-            self.grid.build_full_links();
-            self.stats.time_neighbours += start.elapsed().as_secs_f64();
-        }
-        let p = &self.particles;
-        self.h_inv.resize(p.len(), T::splat(Default::default()));
-        let one = T::from_f64(1.0);
-        let h_inv = &mut self.h_inv;
-        in_pool(&self.pool, || {
-            (h_inv.par_iter_mut(), p.h.par_iter())
-                .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .for_each(|(hi, &h)| *hi = one / h);
-        });
-        let inter = Density::of(p).with_h_inv(&self.h_inv);
-        let geo = Geometry::of(p);
-        let run = Passes {
-            simd: self.config.simd,
-            pool: &self.pool,
-            grid: &self.grid,
-        };
-        let (engine, out, active) = (&mut self.engine, &mut self.density_out, &self.active);
-        let flow = self.config.needs_flow();
-        // One instance of the pair loops per kernel (the kernel is a type).
-        macro_rules! with_kernel {
-            ($k:ty) => {{
-                let inter = inter.with_kernel::<$k>();
-                if flow {
-                    let inter = FlowDensity {
-                        density: inter,
-                        vel: &p.vel_pred,
-                    };
-                    run.pass(engine, geo, &inter, everybody, active, out);
-                } else {
-                    run.pass(engine, geo, &inter, everybody, active, out);
-                }
-            }};
-        }
-        match self.config.kernel {
-            KernelKind::CubicSpline => with_kernel!(CubicSpline),
-            KernelKind::WendlandC2 => with_kernel!(WendlandC2),
-            KernelKind::WendlandC4 => with_kernel!(WendlandC4),
-        }
-    }
-
-    /// Checks every h (finite, positive, below half the shortest periodic
-    /// box length) and returns a typical one: the `CELL_QUANTILE` of a
-    /// sample of at most 4096 h, taken at a fixed stride.
-    fn check_h(&mut self) -> Result<f64> {
-        let local = self.check_h_local();
-        let (hmax, limit) = match self.comm() {
-            None => local?,
-            Some(c) => {
-                let (h, limit) = self.agreed(local)?;
-                (crate::comm::max_f64(c, [h])[0], limit)
-            }
-        };
-        let n = self.n_total();
-        if n < 2 {
-            return Ok(hmax);
-        }
-        // Every stride-th particle of the (whole run's) order.
-        let stride = n.div_ceil(4096).max(1);
-        let p = &self.particles;
-        self.h_sample.clear();
-        match self.comm() {
-            None => self
-                .h_sample
-                .extend(p.h.iter().step_by(stride).map(|h| h.to_f64())),
-            Some(c) => {
-                let (before, _) = crate::comm::exscan_u64(c, p.len() as u64);
-                let first = (stride - before as usize % stride) % stride;
-                let mine: Vec<f64> =
-                    p.h.iter()
-                        .skip(first)
-                        .step_by(stride)
-                        .map(|h| h.to_f64())
-                        .collect();
-                self.h_sample = crate::comm::gather_values(c, &mine).concat();
-            }
-        }
-        let k = ((self.h_sample.len() - 1) as f64 * CELL_QUANTILE) as usize;
-        let (_, typical, _) = self.h_sample.select_nth_unstable_by(k, f64::total_cmp);
-        Ok((*typical).min(limit))
-    }
-
-    /// The checks of `check_h` on this rank's particles: the largest h
-    /// and the limit on it.
-    fn check_h_local(&self) -> Result<(f64, f64)> {
-        let p = &self.particles;
-        let zero = T::splat(Default::default());
-        // Own particles only: a ghost's owner checks it.
-        let owned = self.owned();
-        // The first bad h, else the first largest (the same for any split).
-        let (bad, imax, hmax) = in_pool(&self.pool, || {
-            p.h[owned.clone()]
-                .par_iter()
-                .enumerate()
-                .map(|(k, h)| (k + owned.start, h))
-                .with_min_len(MIN_LEN)
-                .map(|(i, &h)| (!(h.is_finite() && h > zero), i, h))
-                .reduce(
-                    || (false, usize::MAX, zero),
-                    |x, y| {
-                        let first = if x.1 <= y.1 { (x, y) } else { (y, x) };
-                        match first {
-                            (a, _) if a.0 => a,
-                            (_, b) if b.0 => b,
-                            (a, b) if b.2 > a.2 => b,
-                            (a, _) => a,
-                        }
-                    },
-                )
-        });
-        if bad {
-            let h = p.h[imax];
-            return Err(Error::InvalidValue {
-                id: p.id[imax],
-                index: imax,
-                field: "h",
-                value: h.to_f64(),
-                expected: "finite and positive",
-            });
-        }
-        let mut limit = f64::INFINITY;
-        for k in 0..D {
-            if self.domain.periodic[k] {
-                limit = limit.min(0.5 * self.domain.length(k).to_f64());
-            }
-        }
-        let h = hmax.to_f64();
-        if h >= limit {
-            return Err(Error::SupportTooLarge {
-                id: p.id[imax],
-                index: imax,
-                h,
-                limit,
-            });
-        }
-        Ok((h, limit))
-    }
-
-    /// Sizes the cells from the typical h, sorts the particles into them
-    /// and links every cell to the cells its own largest h reaches.
-    fn rebuild_grid(&mut self) -> Result<()> {
-        if self.dist.is_some() {
-            return self.rebuild_grid_distributed();
-        }
-        let start = Instant::now();
-        let typical = self.check_h()?;
-        // On levels 2^(1/8) apart, so the cells change only when the typical
-        // h has moved by a level.
-        let support = T::from_f64(((8.0 * (typical * CELL_MARGIN).log2()).ceil() / 8.0).exp2());
-        let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
-        let (domain, pos) = (&self.domain, &particles.pos);
-        let keep = in_pool(&self.pool, || grid.serves(domain, pos, support));
-        if !keep {
-            grid.plan(domain, pos, support)?;
-        }
-        in_pool(&self.pool, || {
-            let moved = grid.sort_and_fill(particles, scratch);
-            // Cells, order and links stay when nobody changed cell and no
-            // cell's reach changed level (a quiet gas, or a step with few
-            // active particles): the grid is a function of the particles
-            // alone, whatever it was before, so a resumed run finds the
-            // same one.
-            if !keep || moved || !grid.same_reach(&particles.h, REACH_MARGIN) {
-                grid.link(&particles.h, REACH_MARGIN);
-            }
-        });
-        self.stats.time_neighbours += start.elapsed().as_secs_f64();
-        Ok(())
-    }
-
-    /// New links for the current h (the cells and the order stay): after
-    /// an h outgrew its cell's reach during the iteration.
-    fn relink(&mut self) -> Result<()> {
-        let start = Instant::now();
-        self.check_h()?;
-        let (grid, particles) = (&mut self.grid, &self.particles);
-        in_pool(&self.pool, || grid.link(&particles.h, REACH_MARGIN));
-        self.stats.time_neighbours += start.elapsed().as_secs_f64();
-        Ok(())
-    }
-
-    /// Density by summation with the h iteration: one symmetric pass for
-    /// everybody, then gather passes over the particles not yet converged.
-    fn summation_density(&mut self) -> Result<()> {
-        let result = self.iterate_h();
-        // On an error inside the iteration, rho is still lent out: give it
-        // back so the particle state stays whole.
-        if self.particles.rho.is_empty() {
-            std::mem::swap(&mut self.particles.rho, &mut self.density_out[0]);
-        }
-        if result.is_err() {
-            // What is kept is one state: P and c from this rho and u.
-            let p = &mut self.particles;
-            self.config
-                .eos
-                .apply(&p.rho, &p.u, &mut p.pressure, &mut p.sound_speed);
-        }
-        result
-    }
-
-    fn iterate_h(&mut self) -> Result<()> {
-        let tol = self.config.h_tolerance.max(100.0 * T::EPSILON.to_f64());
-        // Newton steps up to this relative size end the iteration with a
-        // first-order density update instead of another pass.
-        let taylor_step = T::from_f64(10.0 * tol);
-        let n = self.n_total();
-        let mut regrids = 0;
-        self.rebuild_grid()?;
-        self.select_updating();
-        let partial = self.partial;
-        // The config is public: a switch turned on since the last step
-        // needs the flow slots.
-        let slots = density_slots::<D>(&self.config);
-        self.density_out.resize_with(slots, Vec::new);
-        // rho is computed in the particles' own buffer, lent to the passes.
-        std::mem::swap(&mut self.particles.rho, &mut self.density_out[0]);
-        // Where most particles are updated, one symmetric pass serves all
-        // and refreshes every inactive one; else gathers over the updated
-        // ones and the inactive ones near them.
-        let symmetric = !partial || 2 * self.stats.active > n;
-        if partial {
-            if symmetric {
-                let tick = self.block.map_or(u64::MAX, |b| b.tick);
-                let end = &self.particles.step_end;
-                let owned = self.owned();
-                self.ring.clear();
-                self.ring.extend(
-                    (owned.start as u32..owned.end as u32).filter(|&i| end[i as usize] != tick),
-                );
-            } else {
-                self.refresh_neighbours_density();
-            }
-        }
-        self.active.clear();
-        self.active.extend_from_slice(&self.updating);
-        self.density_pass(symmetric);
-        // Bracket of the root per active particle (aligned with `active`).
-        let open = (T::splat(Default::default()), T::from_f64(f64::INFINITY));
-        self.bracket.clear();
-        self.bracket.resize(self.active.len(), open);
-        let mut iterations = 0;
-        loop {
-            // Newton step for every active particle (in parallel, each
-            // on its own), then keep the unconverged in list order.
-            let (p, out) = (&self.particles, &self.density_out);
-            let (active, bracket, newton) = (&self.active, &mut self.bracket, &mut self.newton);
-            let neighbours = self.config.neighbours;
-            in_pool(&self.pool, || {
-                active
-                    .par_iter()
-                    .zip(bracket.par_iter_mut())
-                    .with_min_len(1024)
-                    .map(|(&i, br)| {
-                        let i = i as usize;
-                        let (mut lo, mut hi) = (br.0.to_f64(), br.1.to_f64());
-                        let step = newton_h(
-                            D,
-                            p.h[i].to_f64(),
-                            out[0][i].to_f64(),
-                            out[1][i].to_f64(),
-                            p.mass[i].to_f64(),
-                            neighbours,
-                            tol,
-                            &mut lo,
-                            &mut hi,
-                        );
-                        *br = (T::from_f64(lo), T::from_f64(hi));
-                        match step {
-                            HStep::Next(h) => T::from_f64(h),
-                            HStep::Converged => T::from_f64(f64::NAN),
-                        }
-                    })
-                    .collect_into_vec(newton);
-            });
-            let mut keep = 0;
-            let mut outgrown = false;
-            for j in 0..self.active.len() {
-                let i = self.active[j] as usize;
-                let next = self.newton[j];
-                let h = self.particles.h[i];
-                // The links of i's cell serve h below its reach.
-                let reach = self.grid.cell_reach[self.grid.cell_of[i] as usize];
-                let within = next < reach;
-                if next.is_finite() && within && (next - h).abs() <= taylor_step * h {
-                    // A small last step: move h and carry rho to it to
-                    // first order, rho(h + dh) = rho + drho/dh dh; the
-                    // neglected O(dh^2) term is far below what the
-                    // tolerance allows, and a whole pass is saved.
-                    let drho_dh = self.density_out[1][i];
-                    self.density_out[0][i] += drho_dh * (next - h);
-                    self.particles.h[i] = next;
-                    continue;
-                }
-                if next.is_finite() {
-                    self.particles.h[i] = next;
-                    outgrown |= !within;
-                    self.active[keep] = i as u32;
-                    self.bracket[keep] = self.bracket[j];
-                    // The h that rho belongs to, to go back to on a failure
-                    // (keep <= j: entry j was read above).
-                    self.newton[keep] = h;
-                    keep += 1;
-                }
-            }
-            self.active.truncate(keep);
-            self.bracket.truncate(keep);
-            let (still, outgrown) = match self.comm() {
-                None => (self.active.len(), outgrown),
-                Some(c) => {
-                    let [a, o] =
-                        crate::comm::sum_u64(c, [self.active.len() as u64, outgrown as u64]);
-                    (a as usize, o > 0)
-                }
-            };
-            if still == 0 {
-                break;
-            }
-            iterations += 1;
-            if iterations > self.config.max_h_iterations || regrids > 50 {
-                self.restore_evaluated_h();
-                let failed = match self.active.first() {
-                    None => Ok(()),
-                    Some(&i) => {
-                        let (i, p) = (i as usize, &self.particles);
-                        Err(Error::NotConverged {
-                            id: p.id[i],
-                            index: i,
-                            h: p.h[i].to_f64(),
-                            iterations,
-                        })
-                    }
-                };
-                return self.agreed(failed);
-            }
-            if outgrown {
-                // New links for the grown h; everybody else's rho was
-                // summed over links that covered their (unchanged) h.
-                regrids += 1;
-                let relinked = if self.dist.is_some() {
-                    self.relink_keeping_iteration()
-                } else {
-                    self.relink()
-                };
-                if let Err(e) = relinked {
-                    self.restore_evaluated_h();
-                    return Err(e);
-                }
-            }
-            // A symmetric pass visits each pair once, a gather twice: when
-            // most particles are still iterating, redo everybody.
-            self.density_pass(!partial && 2 * still > n);
-        }
-        self.stats.h_iterations += iterations;
-        self.stats.regrids = regrids;
-        // rho was computed in the particles' own buffer, lent to the pass.
-        let p = &mut self.particles;
-        std::mem::swap(&mut p.rho, &mut self.density_out[0]);
-        let count = &self.density_out[2];
-        let mut total: f64 = self
-            .updating
-            .iter()
-            .map(|&i| count[i as usize].to_f64())
-            .sum();
-        let mut updated = self.updating.len();
-        if let Some(c) = self.comm() {
-            // Whole numbers: their sum is exact in any order.
-            total = crate::comm::gather_values(c, &[total])
-                .iter()
-                .map(|r| r[0])
-                .sum();
-            updated = self.stats.active;
-        }
-        self.stats.mean_neighbours = total / updated.max(1) as f64;
-        debug_assert_eq!(<DensitySums<T> as Accum<T>>::LEN, 3);
-        Ok(())
-    }
-
     /// The particles this step updates: with bins those whose step ends at
     /// the block's tick, otherwise all (after the sort: in its order).
     fn select_updating(&mut self) {
@@ -1535,62 +1142,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 marks[grid.cell_of[i] as usize] != 0 && p.step_end[i] != tick
             }));
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
-    }
-
-    /// With bins: the density of the inactive particles near the updated
-    /// ones, with their drifted h (no iteration), so that the updated
-    /// particles' forces see their neighbours' rho, Omega and flow as they
-    /// are now. Their Omega and viscosity strength follow in
-    /// `calc_forces`; they get no force or kick. Without it the stale Omega
-    /// makes the energy error first order in the step (Sedov 64^2: energy
-    /// drift 9.3e-4 at cfl 0.1, 5.9e-4 at 0.05; with it -6.5e-4, -2.2e-4).
-    fn refresh_neighbours_density(&mut self) {
-        self.select_ring();
-        std::mem::swap(&mut self.active, &mut self.ring);
-        self.density_pass(false);
-        std::mem::swap(&mut self.active, &mut self.ring);
-    }
-
-    /// After a failed iteration: every still-iterating particle goes back to
-    /// the h its rho was summed with (kept in `newton`), so h and rho are one
-    /// consistent state (the converged ones are within the tolerance).
-    fn restore_evaluated_h(&mut self) {
-        for (j, &i) in self.active.iter().enumerate() {
-            self.particles.h[i as usize] = self.newton[j];
-        }
-    }
-
-    /// Continuity option: rho is integrated (already predicted by DRIFT1);
-    /// h follows from it.
-    fn continuity_h_local(&mut self) -> Result<()> {
-        let p = &mut self.particles;
-        let vd = unit_ball_volume(D);
-        for i in 0..p.len() {
-            let rho = p.rho[i].to_f64();
-            if !(rho.is_finite() && rho > 0.0) {
-                return Err(Error::InvalidValue {
-                    id: p.id[i],
-                    index: i,
-                    field: "rho",
-                    value: rho,
-                    expected: "finite and positive (continuity density)",
-                });
-            }
-            let h = (self.config.neighbours * p.mass[i].to_f64() / (vd * rho)).powf(1.0 / D as f64);
-            p.h[i] = T::from_f64(h);
-        }
-        Ok(())
-    }
-
-    fn continuity_h(&mut self) -> Result<()> {
-        let checked = self.continuity_h_local();
-        match self.comm() {
-            Some(_) => self.agreed(checked)?,
-            None => checked?,
-        }
-        self.rebuild_grid()?;
-        self.select_updating();
-        Ok(())
     }
 
     /// The seed's interpolation of `field` (one value per particle, current
@@ -1729,16 +1280,6 @@ enum Kick {
     Close,
     /// At the start of the next step.
     Open,
-}
-
-/// The density pass's outputs: rho, d rho/dh and the count, plus div v
-/// and curl v when a viscosity switch needs them.
-fn density_slots<const D: usize>(config: &Config) -> usize {
-    if config.needs_flow() {
-        4 + crate::density::curl_len(D)
-    } else {
-        3
-    }
 }
 
 /// A config made for another dimension (`Config::new(dim, ..)`) would

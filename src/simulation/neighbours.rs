@@ -1,0 +1,165 @@
+//! The neighbour structure: the checks on h and the typical h that sizes
+//! the cells, the Morton sort into the cells and their links (rebuilt for
+//! every force computation, relinked when an h outgrows its cell's reach
+//! during the h iteration). Apart because the h iteration, the time-bin
+//! limiter and the distributed grid all build on it.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::{in_pool, Simulation, MIN_LEN};
+use crate::error::{Error, Result};
+use crate::real::Real;
+
+/// Cells are `CELL_MARGIN` times this quantile of h wide: the typical
+/// particle's support fits one cell, whatever the spread of h (the few
+/// larger h reach further through their own cells' links).
+pub(super) const CELL_QUANTILE: f64 = 0.9;
+/// See `CELL_QUANTILE`.
+pub(super) const CELL_MARGIN: f64 = 1.1;
+/// Each cell's links serve h up to this factor times its largest h, so h
+/// may grow a little during the iteration without new links.
+pub(super) const REACH_MARGIN: f64 = 1.05;
+
+impl<T: Real, const D: usize> Simulation<T, D> {
+    /// Checks every h (finite, positive, below half the shortest periodic
+    /// box length) and returns a typical one: the `CELL_QUANTILE` of a
+    /// sample of at most 4096 h, taken at a fixed stride.
+    pub(super) fn check_h(&mut self) -> Result<f64> {
+        let local = self.check_h_local();
+        let (hmax, limit) = match self.comm() {
+            None => local?,
+            Some(c) => {
+                let (h, limit) = self.agreed(local)?;
+                (crate::comm::max_f64(c, [h])[0], limit)
+            }
+        };
+        let n = self.n_total();
+        if n < 2 {
+            return Ok(hmax);
+        }
+        // Every stride-th particle of the (whole run's) order.
+        let stride = n.div_ceil(4096).max(1);
+        let p = &self.particles;
+        self.h_sample.clear();
+        match self.comm() {
+            None => self
+                .h_sample
+                .extend(p.h.iter().step_by(stride).map(|h| h.to_f64())),
+            Some(c) => {
+                let (before, _) = crate::comm::exscan_u64(c, p.len() as u64);
+                let first = (stride - before as usize % stride) % stride;
+                let mine: Vec<f64> =
+                    p.h.iter()
+                        .skip(first)
+                        .step_by(stride)
+                        .map(|h| h.to_f64())
+                        .collect();
+                self.h_sample = crate::comm::gather_values(c, &mine).concat();
+            }
+        }
+        let k = ((self.h_sample.len() - 1) as f64 * CELL_QUANTILE) as usize;
+        let (_, typical, _) = self.h_sample.select_nth_unstable_by(k, f64::total_cmp);
+        Ok((*typical).min(limit))
+    }
+
+    /// The checks of `check_h` on this rank's particles: the largest h
+    /// and the limit on it.
+    fn check_h_local(&self) -> Result<(f64, f64)> {
+        let p = &self.particles;
+        let zero = T::splat(Default::default());
+        // Own particles only: a ghost's owner checks it.
+        let owned = self.owned();
+        // The first bad h, else the first largest (the same for any split).
+        let (bad, imax, hmax) = in_pool(&self.pool, || {
+            p.h[owned.clone()]
+                .par_iter()
+                .enumerate()
+                .map(|(k, h)| (k + owned.start, h))
+                .with_min_len(MIN_LEN)
+                .map(|(i, &h)| (!(h.is_finite() && h > zero), i, h))
+                .reduce(
+                    || (false, usize::MAX, zero),
+                    |x, y| {
+                        let first = if x.1 <= y.1 { (x, y) } else { (y, x) };
+                        match first {
+                            (a, _) if a.0 => a,
+                            (_, b) if b.0 => b,
+                            (a, b) if b.2 > a.2 => b,
+                            (a, _) => a,
+                        }
+                    },
+                )
+        });
+        if bad {
+            let h = p.h[imax];
+            return Err(Error::InvalidValue {
+                id: p.id[imax],
+                index: imax,
+                field: "h",
+                value: h.to_f64(),
+                expected: "finite and positive",
+            });
+        }
+        let mut limit = f64::INFINITY;
+        for k in 0..D {
+            if self.domain.periodic[k] {
+                limit = limit.min(0.5 * self.domain.length(k).to_f64());
+            }
+        }
+        let h = hmax.to_f64();
+        if h >= limit {
+            return Err(Error::SupportTooLarge {
+                id: p.id[imax],
+                index: imax,
+                h,
+                limit,
+            });
+        }
+        Ok((h, limit))
+    }
+
+    /// Sizes the cells from the typical h, sorts the particles into them
+    /// and links every cell to the cells its own largest h reaches.
+    pub(super) fn rebuild_grid(&mut self) -> Result<()> {
+        if self.dist.is_some() {
+            return self.rebuild_grid_distributed();
+        }
+        let start = Instant::now();
+        let typical = self.check_h()?;
+        // On levels 2^(1/8) apart, so the cells change only when the typical
+        // h has moved by a level.
+        let support = T::from_f64(((8.0 * (typical * CELL_MARGIN).log2()).ceil() / 8.0).exp2());
+        let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
+        let (domain, pos) = (&self.domain, &particles.pos);
+        let keep = in_pool(&self.pool, || grid.serves(domain, pos, support));
+        if !keep {
+            grid.plan(domain, pos, support)?;
+        }
+        in_pool(&self.pool, || {
+            let moved = grid.sort_and_fill(particles, scratch);
+            // Cells, order and links stay when nobody changed cell and no
+            // cell's reach changed level (a quiet gas, or a step with few
+            // active particles): the grid is a function of the particles
+            // alone, whatever it was before, so a resumed run finds the
+            // same one.
+            if !keep || moved || !grid.same_reach(&particles.h, REACH_MARGIN) {
+                grid.link(&particles.h, REACH_MARGIN);
+            }
+        });
+        self.stats.time_neighbours += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// New links for the current h (the cells and the order stay): after
+    /// an h outgrew its cell's reach during the iteration.
+    pub(super) fn relink(&mut self) -> Result<()> {
+        let start = Instant::now();
+        self.check_h()?;
+        let (grid, particles) = (&mut self.grid, &self.particles);
+        in_pool(&self.pool, || grid.link(&particles.h, REACH_MARGIN));
+        self.stats.time_neighbours += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+}
