@@ -1,0 +1,581 @@
+//! The time-bin driver (`TimeStepping::Bins`): blocks of time in which
+//! each particle takes its own power-of-two fraction of the block, limited
+//! against its neighbours'. Opening a block, the advance to the next end
+//! of a step, the half kicks, the limiter, the wake-ups and the choice of
+//! the particles a step updates. Apart from the global step because it
+//! keeps its own state (`block`, the particles' steps) and invariants.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::{in_pool, particle_dt, Simulation, MIN_LEN};
+use crate::error::{Error, Result};
+use crate::real::Real;
+use crate::timebins::{self, Block, TICKS};
+
+impl<T: Real, const D: usize> Simulation<T, D> {
+    /// Sets the block of time bins a restored simulation is in (None:
+    /// synchronised), after checking it against the particles: a finite
+    /// start and positive length, a tick inside it at the simulation's
+    /// time, and every particle in a step that holds the tick. `restore`
+    /// leaves the block None; a state saved between two ticks of a block
+    /// needs it back, or the half-kicked velocities would be taken for
+    /// synchronised ones.
+    pub fn set_block(&mut self, block: Option<Block>) -> Result<()> {
+        let Some(b) = block else {
+            self.block = None;
+            return Ok(());
+        };
+        if !(b.start.is_finite() && b.len.is_finite() && b.len > 0.0 && b.tick < TICKS)
+            || b.time_at(b.tick) != self.time
+        {
+            return Err(Error::InvalidConfig {
+                name: "block",
+                value: format!("{b:?}"),
+                reason: format!(
+                    "needs a finite start, a positive length, a tick below {TICKS} and the \
+                     simulation's time t = {} at its tick",
+                    self.time
+                ),
+            });
+        }
+        let p = &self.particles;
+        if let Some(i) = (0..p.len()).find(|&i| {
+            !(p.step_begin[i] <= b.tick && b.tick < p.step_end[i] && p.step_end[i] <= TICKS)
+        }) {
+            return Err(Error::InvalidValue {
+                id: p.id[i],
+                index: i,
+                field: "step_end",
+                value: p.step_end[i] as f64,
+                expected: "a step (step_begin..step_end) that holds the block's tick",
+            });
+        }
+        self.block = Some(b);
+        Ok(())
+    }
+
+    /// With bins: opens a block where the particles are synchronised, drifts
+    /// everybody to the next end of a step, computes the particles whose
+    /// step ends there, kicks them to the end of their step and (unless the
+    /// block ends) into their next one.
+    pub(super) fn advance_bins(&mut self, t_max: f64) -> Result<()> {
+        self.check_canary(self.steps + 1)?;
+        if self.block.is_none() {
+            self.open_block(t_max)?;
+        }
+        let Some(mut block) = self.block else {
+            unreachable!("a block was opened")
+        };
+        let mut cut = None;
+        if block.time_at(TICKS) > t_max {
+            // An end time inside the open block (a block opened by `step`,
+            // or a resume with an earlier end): every step reaching past it
+            // is cut to end there, so the particles meet at t_max.
+            let ticks = ((t_max - block.start) / block.tick_len()).round();
+            let end = (ticks.max(0.0) as u64).clamp(block.tick + 1, TICKS);
+            for i in 0..self.particles.len() {
+                if self.particles.step_end[i] > end {
+                    self.cut_step(&block, i, end);
+                }
+            }
+            cut = Some(end);
+        }
+        let now = block.tick;
+        let next = self.next_end();
+        if next <= now || next > TICKS {
+            let p = &self.particles;
+            let bad = match p.step_end.iter().position(|&e| e == next) {
+                Some(i) => Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "step_end",
+                    value: next as f64,
+                    expected: "a tick after the block's current one and within the block",
+                }),
+                None => Ok(()),
+            };
+            self.agreed(bad)?;
+        }
+        self.drift_bins(&block, now, next);
+        block.tick = next;
+        self.block = Some(block);
+        self.time = block.time_at(next);
+        // In a distributed run the ghosts stay to the end of the limiter.
+        self.calc_forces(0.0)?;
+        let kicked = self.kick_active(&block, Kick::Close);
+        self.agreed(kicked)?;
+        self.steps += 1;
+        self.updates += self.stats.active as u64;
+        if next == TICKS || cut == Some(next) {
+            // The block ends (or was cut to end here): every particle
+            // finished its step here.
+            self.drop_ghosts_keeping_steps();
+            debug_assert_eq!(self.updating.len(), self.particles.len());
+            if cut == Some(next) {
+                // On t_max exactly (the tick is within len/2^41 of it).
+                self.time = t_max;
+            }
+            self.stats.bins = self.count_bins(Some(&block));
+            self.block = None;
+            self.next_dt = self.courant_dt()?;
+            return Ok(());
+        }
+        self.next_steps(&block)?;
+        self.drop_ghosts_keeping_steps();
+        let kicked = self.kick_active(&block, Kick::Open);
+        self.agreed(kicked)?;
+        self.wake_up(&block);
+        self.stats.bins = self.count_bins(Some(&block));
+        let first = self.next_end();
+        self.next_dt = (first - next) as f64 * block.tick_len();
+        Ok(())
+    }
+
+    /// Starts a block at the current (synchronised) time: each particle's
+    /// step from its own criteria, rounded down to a power-of-two fraction
+    /// of the block, limited against its neighbours'; then the opening half
+    /// kicks. The block is the shortest step times the largest power of
+    /// two that fits the longest, and ends at `t_max` at the latest.
+    fn open_block(&mut self, t_max: f64) -> Result<()> {
+        let n = self.particles.len();
+        // The scratch is taken out while the steps are set (and dropped on
+        // an error).
+        let mut dts = std::mem::take(&mut self.dts);
+        let got = self.particle_dts(&mut dts);
+        self.agreed(got)?;
+        let mut longest = dts.iter().copied().fold(0.0, f64::max);
+        let mut shortest = dts.iter().copied().fold(f64::INFINITY, f64::min);
+        if let Some(c) = self.comm() {
+            [shortest, longest] = crate::comm::min_f64(c, [shortest, -longest]);
+            longest = -longest;
+        }
+        // The shortest step times a power of two: the particles that set
+        // the pace lose nothing to the rounding (a uniform flow steps as
+        // with one global step).
+        let cap = longest.min(t_max - self.time);
+        let len = if shortest < cap {
+            shortest * (cap / shortest).log2().floor().exp2()
+        } else {
+            cap
+        };
+        if !(len.is_finite() && len > 0.0) {
+            return Err(Error::InvalidConfig {
+                name: "dt",
+                value: len.to_string(),
+                reason: format!(
+                    "no time left before t = {t_max} to step to, or no step to take \
+                     (cold, static gas)"
+                ),
+            });
+        }
+        let block = Block {
+            start: self.time,
+            len,
+            tick: 0,
+        };
+        self.span.clear();
+        let mut too_short = Ok(());
+        for (i, &dt) in dts.iter().enumerate() {
+            let Some(s) = timebins::ticks_for(len, dt) else {
+                let p = &self.particles;
+                too_short = Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "dt",
+                    value: dt,
+                    expected: "at least 2^-40 of the longest step (a deeper hierarchy of \
+                               time bins than the integer timeline holds)",
+                });
+                break;
+            };
+            self.span.push(s);
+        }
+        self.agreed(too_short)?;
+        self.updating.clear();
+        self.updating.extend(0..n as u32);
+        let lo = self.span.iter().copied().min().unwrap_or(u64::MAX) as f64;
+        let hi = self.span.iter().copied().max().unwrap_or(0) as f64;
+        let uniform = match self.comm() {
+            Some(c) => {
+                let [lo, neg_hi] = crate::comm::min_f64(c, [lo, -hi]);
+                lo == -neg_hi
+            }
+            None => lo == hi,
+        };
+        if uniform {
+            // One step for all: nothing to limit (a uniform flow).
+            self.new_steps.clone_from(&self.span);
+        } else {
+            // The limiter's neighbours (the grid of the last step is gone
+            // after a restore, or stale if the caller moved particles); the
+            // sort may reorder the particles, and their steps with them (a
+            // distributed run holds the ghosts meanwhile).
+            self.rebuild_grid()?;
+            let got = self.particle_dts(&mut dts);
+            self.agreed(got)?;
+            self.span.clear();
+            self.span.extend(
+                dts.iter()
+                    .map(|&dt| timebins::ticks_for(len, dt).unwrap_or(1)),
+            );
+            self.updating.clear();
+            self.updating
+                .extend(self.owned().start as u32..self.owned().end as u32);
+            self.limit_steps();
+        }
+        let p = &mut self.particles;
+        for (&i, &s) in self.updating.iter().zip(&self.new_steps) {
+            p.step_begin[i as usize] = 0;
+            p.step_end[i as usize] = s;
+        }
+        self.drop_ghosts_keeping_steps();
+        self.block = Some(block);
+        self.dts = dts;
+        let kicked = self.kick_active(&block, Kick::Open);
+        self.agreed(kicked)
+    }
+
+    /// Each particle's own step: the Courant condition on its signal
+    /// velocity and the limit on the fall of u (see `courant_dt`).
+    fn particle_dts(&self, dts: &mut Vec<f64>) -> Result<()> {
+        let p = &self.particles;
+        let (cfl, evolves) = (self.config.cfl, self.config.eos.evolves_energy());
+        in_pool(&self.pool, || {
+            (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|i| particle_dt(p, i, cfl, evolves))
+                .collect_into_vec(dts)
+        });
+        // Own particles only: a ghost's owner checks it.
+        let owned = self.owned();
+        if let Some(i) = dts[owned.clone()]
+            .iter()
+            .position(|dt| !(dt.is_finite() && *dt > 0.0))
+            .map(|k| k + owned.start)
+        {
+            return Err(Error::InvalidValue {
+                id: p.id[i],
+                index: i,
+                field: "dt",
+                value: dts[i],
+                expected: "finite and positive (no signal velocity sets its step: cold, \
+                           static gas needs a fixed global dt)",
+            });
+        }
+        Ok(())
+    }
+
+    /// The limiter over `self.updating` (their candidate steps in
+    /// `self.span` at their own index, everybody else's current step
+    /// length there too): the steps into `self.new_steps`, wake-up flags
+    /// into `self.wake`.
+    fn limit_steps(&mut self) {
+        let n = self.particles.len();
+        if self.wake.len() != n {
+            self.wake = (0..n).map(|_| AtomicBool::new(false)).collect();
+        }
+        let Some(ratio) = self.config.max_step_ratio else {
+            self.new_steps.clear();
+            let span = &self.span;
+            self.new_steps
+                .extend(self.updating.iter().map(|&i| span[i as usize]));
+            return;
+        };
+        let start = Instant::now();
+        self.grid.build_full_links();
+        self.stats.time_neighbours += start.elapsed().as_secs_f64();
+        // Rounds until no step changes: particles updated together limit
+        // each other in chains (a cold particle two neighbours from a hot
+        // one). A round's wake-ups are kept: its steps are never shorter
+        // than the final ones, so whom it wakes the final steps wake too.
+        for _ in 0..=64 {
+            if self.dist.is_some() {
+                // The ghosts' steps as their owners have them this round.
+                let mut span = std::mem::take(&mut self.span);
+                self.ghost_values(&mut span);
+                self.span = span;
+            }
+            timebins::cell_spans(&self.grid, &self.span, &mut self.cell_span);
+            let p = &self.particles;
+            let (grid, span, cell_span, list, steps, wake, woke) = (
+                &self.grid,
+                &self.span,
+                &self.cell_span,
+                &self.updating,
+                &mut self.new_steps,
+                &self.wake,
+                &self.woke,
+            );
+            let listed = |b: usize| match self.block {
+                Some(bl) => p.step_end[b] == bl.tick,
+                None => true,
+            };
+            in_pool(&self.pool, || {
+                timebins::limit(
+                    grid, &p.pos, &p.h, list, span, cell_span, ratio, steps, wake, woke, listed,
+                )
+            });
+            let mut changed = false;
+            for (&i, &s) in self.updating.iter().zip(&self.new_steps) {
+                let old = &mut self.span[i as usize];
+                changed |= s != *old;
+                *old = s;
+            }
+            if let Some(c) = self.comm() {
+                changed = crate::comm::any(c, changed);
+            }
+            if !changed {
+                break;
+            }
+        }
+    }
+
+    /// The next step of every particle whose step ended now: its own
+    /// criteria, no longer than the hierarchy allows from this tick, then
+    /// the limiter.
+    fn next_steps(&mut self, block: &Block) -> Result<()> {
+        let p = &self.particles;
+        let (cfl, evolves) = (self.config.cfl, self.config.eos.evolves_energy());
+        let longest = timebins::longest_from(block.tick);
+        self.span.clear();
+        self.span
+            .extend(p.step_begin.iter().zip(&p.step_end).map(|(b, e)| e - b));
+        let mut bad = Ok(());
+        for &i in &self.updating {
+            let i = i as usize;
+            let dt = particle_dt(p, i, cfl, evolves);
+            let Some(s) = timebins::ticks_for(block.len, dt) else {
+                bad = Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "dt",
+                    value: dt,
+                    expected: "finite, positive and at least 2^-40 of the block \
+                               (a deeper hierarchy than the integer timeline holds)",
+                });
+                break;
+            };
+            self.span[i] = s.min(longest);
+        }
+        self.agreed(bad)?;
+        self.limit_steps();
+        if self.dist.is_some() {
+            // Ghosts woken here are woken by their owners.
+            self.send_wakes_home();
+        }
+        let p = &mut self.particles;
+        for (j, &i) in self.updating.iter().enumerate() {
+            let i = i as usize;
+            p.step_begin[i] = block.tick;
+            p.step_end[i] = block.tick + self.new_steps[j];
+        }
+        Ok(())
+    }
+
+    /// The particles the limiter flagged, in the middle of a step that
+    /// would last too long next to a neighbour's new short one: their step
+    /// is cut to end at the next update, and the part of their opening half
+    /// kick (and of the drift with it) for the time they will not run is
+    /// taken back.
+    fn wake_up(&mut self, block: &Block) {
+        // The next end over all ranks: a collective, so every rank takes it.
+        let first = self.dist.is_some().then(|| self.next_end());
+        if !self.woke.swap(false, Ordering::Relaxed) {
+            return;
+        }
+        let first = first.unwrap_or_else(|| self.next_end());
+        for i in 0..self.particles.len() {
+            if self.wake[i].swap(false, Ordering::Relaxed) && self.particles.step_end[i] > first {
+                self.cut_step(block, i, first);
+            }
+        }
+    }
+
+    /// Ends particle i's step at tick `end` (before its planned end): the
+    /// half kick it got for the part cut off, and the drift with it so far,
+    /// are taken back, so it has run a kick-drift-kick step to `end`.
+    fn cut_step(&mut self, block: &Block, i: usize, end: u64) {
+        let p = &mut self.particles;
+        let tick = block.tick_len();
+        // Half the velocity change of the part of the step cut off.
+        let back = 0.5 * (p.step_end[i] - end) as f64 * tick;
+        let ran = (block.tick - p.step_begin[i]) as f64 * tick;
+        for k in 0..D {
+            let dv = p.acc[k][i].to_f64() * back;
+            p.vel[k][i] = T::from_f64(p.vel[k][i].to_f64() - dv);
+            let x = T::from_f64(p.pos[k][i].to_f64() - dv * ran);
+            p.pos[k][i] = self.domain.wrap(k, x);
+        }
+        if self.config.eos.evolves_energy() {
+            p.u[i] = T::from_f64(p.u[i].to_f64() - p.du_dt[i].to_f64() * back);
+        }
+        p.step_end[i] = end;
+    }
+
+    /// The next tick at which some particle's step ends (with bins).
+    fn next_end(&self) -> u64 {
+        let end = &self.particles.step_end;
+        let mine = in_pool(&self.pool, || {
+            end.par_iter()
+                .with_min_len(MIN_LEN)
+                .copied()
+                .min()
+                .unwrap_or(TICKS)
+        });
+        match self.comm() {
+            // Ticks are below 2^53: exact as f64.
+            Some(c) => crate::comm::min_f64(c, [mine as f64])[0] as u64,
+            None => mine,
+        }
+    }
+
+    /// The number of distinct step lengths in use (with bins).
+    fn count_bins(&self, block: Option<&Block>) -> usize {
+        let Some(_) = block else {
+            return 1;
+        };
+        let p = &self.particles;
+        let used = in_pool(&self.pool, || {
+            (p.step_begin.par_iter(), p.step_end.par_iter())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|(b, e)| 1u64 << (63 - (e - b).max(1).leading_zeros()))
+                .reduce(|| 0, |x, y| x | y)
+        });
+        let used = match self.comm() {
+            Some(c) => crate::comm::gather_values(c, &[used])
+                .iter()
+                .fold(0, |all, r| all | r[0]),
+            None => used,
+        };
+        used.count_ones() as usize
+    }
+
+    /// Drifts every particle from tick `from` to `to` (see `timebins::drift`).
+    fn drift_bins(&mut self, block: &Block, from: u64, to: u64) {
+        let (p, since_mid) = (&mut self.particles, &mut self.per_particle);
+        let domain = &self.domain;
+        in_pool(&self.pool, || {
+            timebins::drift(block, from, to, domain, p, since_mid)
+        });
+    }
+
+    /// The half kicks of the updated particles: closing their step (with
+    /// the forces just computed) or opening the next one.
+    fn kick_active(&mut self, block: &Block, kick: Kick) -> Result<()> {
+        let p = &mut self.particles;
+        let tick = block.tick_len();
+        let evolves = self.config.eos.evolves_energy();
+        let zero = T::splat(Default::default());
+        for &i in &self.updating {
+            let i = i as usize;
+            let half = T::from_f64(0.5 * (p.step_end[i] - p.step_begin[i]) as f64 * tick);
+            for k in 0..D {
+                p.vel[k][i] += p.acc[k][i] * half;
+            }
+            if evolves {
+                p.u[i] += p.du_dt[i] * half;
+            }
+            if kick == Kick::Close {
+                // The particle is synchronised here: its predicted values
+                // are its values.
+                for k in 0..D {
+                    p.vel_pred[k][i] = p.vel[k][i];
+                }
+                p.u_pred[i] = p.u[i];
+            }
+            let u = p.u[i];
+            if !(u > zero && u.is_finite()) {
+                return Err(Error::InvalidValue {
+                    id: p.id[i],
+                    index: i,
+                    field: "u",
+                    value: u.to_f64(),
+                    expected: "positive after the kick (time step too large for the energy \
+                               equation)",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The particles this step updates: with bins those whose step ends at
+    /// the block's tick, otherwise all (after the sort: in its order).
+    pub(super) fn select_updating(&mut self) {
+        let owned = self.owned();
+        let owned = owned.start as u32..owned.end as u32;
+        self.updating.clear();
+        match self.block {
+            Some(b) => {
+                let end = &self.particles.step_end;
+                self.updating
+                    .extend(owned.filter(|&i| end[i as usize] == b.tick));
+            }
+            None => self.updating.extend(owned),
+        }
+        self.stats.active = match self.comm() {
+            Some(c) => crate::comm::sum_u64(c, [self.updating.len() as u64])[0] as usize,
+            None => self.updating.len(),
+        };
+        // Over all ranks: every rank takes the single process's passes.
+        self.partial = self.stats.active < self.n_total();
+    }
+
+    /// With bins, the inactive particles near the updated ones: those in
+    /// the cells of updated particles and in the cells linked to them
+    /// (`self.ring`, in index order).
+    pub(super) fn select_ring(&mut self) {
+        let start = Instant::now();
+        self.grid.build_full_links();
+        let owned = self.owned();
+        let grid = &self.grid;
+        let cells = grid.cell_start.len();
+        let marks = &mut self.cell_mark;
+        marks.clear();
+        marks.resize(cells, 0);
+        for &i in &self.updating {
+            marks[grid.cell_of[i as usize] as usize] = 1;
+        }
+        let p = &self.particles;
+        let tick = self.block.map_or(u64::MAX, |b| b.tick);
+        // The ghosts updated by their owners mark their cells too: an owned
+        // particle next to them is in the ring as in one process.
+        for i in (0..owned.start).chain(owned.end..p.len()) {
+            if p.step_end[i] == tick {
+                marks[grid.cell_of[i] as usize] = 1;
+            }
+        }
+        for (p, &c) in grid.occupied.iter().enumerate() {
+            if marks[c as usize] == 1 {
+                for l in grid.full(p) {
+                    // A cell of updated particles keeps its 1: its own
+                    // neighbours are marked when the loop reaches it.
+                    let m = &mut marks[l.cell as usize];
+                    if *m == 0 {
+                        *m = 2;
+                    }
+                }
+            }
+        }
+        self.ring.clear();
+        self.ring
+            .extend((owned.start as u32..owned.end as u32).filter(|&i| {
+                let i = i as usize;
+                marks[grid.cell_of[i] as usize] != 0 && p.step_end[i] != tick
+            }));
+        self.stats.time_neighbours += start.elapsed().as_secs_f64();
+    }
+}
+
+/// Which half kick of a step.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kick {
+    /// At the end of the step, with its new forces.
+    Close,
+    /// At the start of the next step.
+    Open,
+}
