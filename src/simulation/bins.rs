@@ -10,7 +10,9 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::{in_pool, particle_dt, Simulation, MIN_LEN};
+use super::global_step::particle_dt;
+use super::pool::in_pool;
+use super::{Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
 use crate::timebins::{self, Block, TICKS};

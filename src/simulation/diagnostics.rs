@@ -5,7 +5,8 @@
 
 use rayon::prelude::*;
 
-use super::{in_pool, Diagnostics, Simulation, MIN_LEN};
+use super::pool::in_pool;
+use super::{Diagnostics, Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
 

@@ -13,12 +13,15 @@
 //! number of ranks.
 
 use super::neighbours::{CELL_MARGIN, REACH_MARGIN};
+use super::pool::in_pool;
 use super::*;
 use crate::comm::{self, Comm, Wire};
 use crate::morton;
 use crate::schedule::{cell_cost, chunk_ids};
 use std::ops::Range;
+use std::sync::atomic::Ordering;
 use std::sync::Arc;
+use std::time::Instant;
 
 /// Imbalance of the work per rank (largest over mean, less one) above
 /// which the ranks' ranges are cut anew.

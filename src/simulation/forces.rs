@@ -8,7 +8,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::passes::Passes;
-use super::{in_pool, Simulation, StepStats, MIN_LEN};
+use super::pool::in_pool;
+use super::{Simulation, StepStats, MIN_LEN};
 use crate::config::{DensityMethod, ViscosityForm};
 use crate::engine::{Accum, Geometry};
 use crate::error::Result;

@@ -9,7 +9,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::passes::Passes;
-use super::{in_pool, Simulation, MIN_LEN};
+use super::pool::in_pool;
+use super::{Simulation, MIN_LEN};
 use crate::config::Config;
 use crate::density::{newton_h, Density, DensitySums, FlowDensity, HStep};
 use crate::engine::{Accum, Geometry};

@@ -7,10 +7,25 @@
 //!   DRIFT2(dt/2)  r += v dt/2
 //!
 //! and the next dt from the Courant condition on the signal velocity.
+//!
+//! This file holds the `Simulation` type and its fields, `Diagnostics` and
+//! `StepStats`, the construction (`new`, `restore`, the start state and
+//! the first forces) and the small public surface; one impl block per
+//! concept in the other files:
+//!
+//! - `global_step.rs`: `step`, `step_to`, `run_until` and the global
+//!   leapfrog (drift, kick, drift; the Courant dt)
+//! - `bins.rs`: the time-bin driver (blocks, the limiter, wake-ups)
+//! - `forces.rs`: CALCFORCES (EOS, Omega, the force pass)
+//! - `h_solve.rs`: the density and the h iteration
+//! - `neighbours.rs`: the checks on h, the cell grid's rebuild and relink
+//! - `switch.rs`: the viscosity switches
+//! - `passes.rs`: how a pair pass runs (lanes or scalar, symmetric or gather)
+//! - `diagnostics.rs`: the diagnostics and the NaN canary
+//! - `pool.rs`: the thread pools
+//! - `distributed.rs`: a simulation spread over ranks
 
-use std::time::Instant;
-
-use crate::config::{Config, DensityMethod, TimeStepping};
+use crate::config::{Config, DensityMethod};
 use crate::domain::Domain;
 use crate::engine::Engine;
 use crate::error::{Error, Result};
@@ -19,22 +34,14 @@ use crate::kernel::unit_ball_volume;
 use crate::particles::Particles;
 use crate::real::Real;
 use crate::timebins::Block;
-use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use h_solve::density_slots;
-use pool::{in_pool, thread_pool, Pool};
+use pool::{thread_pool, Pool};
 
 /// Particles per rayon task in the per-particle loops: element-wise, so the
 /// result is the same for any split; large enough to pay for the task.
 const MIN_LEN: usize = 4096;
-
-/// Below this many particles a step runs on the caller's thread whatever
-/// the thread count: the hand-offs cost more than a second thread saves
-/// (`simd-sph bench --overhead`: a 257-particle step 47 us on 1 thread,
-/// 64 us on 2).
-const SMALL_SYSTEM: usize = 2048;
-
 
 /// Conserved quantities and energies at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -157,6 +164,7 @@ mod bins;
 mod diagnostics;
 mod distributed;
 mod forces;
+mod global_step;
 mod h_solve;
 mod neighbours;
 mod passes;
@@ -264,28 +272,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         Ok(())
     }
 
-    /// One step, landing on `t_max` rather than beyond it: a leapfrog step
-    /// of `next_dt` (or less) with a global step; with bins, the advance to
-    /// the next time at which some particle's step ends (a block never
-    /// reaches past `t_max`, so every particle is synchronised there).
-    pub fn step_to(&mut self, t_max: f64) -> Result<Diagnostics<D>> {
-        if self.uses_bins() {
-            return self.step_with(Advance::Bins { t_max });
-        }
-        let dt = self.next_dt.min(t_max - self.time).max(0.0);
-        self.step_dt(dt)
-    }
-
-    /// One leapfrog step of `next_dt` (with bins: one step towards no end time).
-    pub fn step(&mut self) -> Result<Diagnostics<D>> {
-        if self.uses_bins() {
-            return self.step_with(Advance::Bins {
-                t_max: f64::INFINITY,
-            });
-        }
-        self.step_dt(self.next_dt)
-    }
-
     /// Sets (or with None removes) an external acceleration: one value
     /// per particle and axis, indexed by particle id (so the ids must be
     /// 0..n), added to the SPH acceleration from now on, including the
@@ -369,226 +355,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// [`Simulation::set_external_acceleration`]).
     pub fn external_acceleration(&self) -> Option<&[Vec<T>; D]> {
         self.external.as_ref()
-    }
-
-    /// Whether steps run on time bins (also to finish a block begun with
-    /// bins if the config changed since).
-    fn uses_bins(&self) -> bool {
-        self.config.timestep == TimeStepping::Bins || self.block.is_some()
-    }
-
-    fn step_dt(&mut self, dt: f64) -> Result<Diagnostics<D>> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::InvalidConfig {
-                name: "dt",
-                value: dt.to_string(),
-                reason: "the time step must be finite and positive".into(),
-            });
-        }
-        self.step_with(Advance::Global { dt })
-    }
-
-    fn step_with(&mut self, how: Advance) -> Result<Diagnostics<D>> {
-        let start = Instant::now();
-        let before = self.time;
-        // One entry into the pool per step: the passes inside run there
-        // without a hand-off each.
-        // A system too small to split runs on the caller's thread (the
-        // result is the same for any thread count).
-        let pool = std::mem::replace(&mut self.pool, Pool::Inline);
-        let small = self.particles.len() < SMALL_SYSTEM;
-        let here = if small { &Pool::Caller } else { &pool };
-        // The diagnostics too, inside the pool (its parallel sums then
-        // hand no job to it from outside).
-        let result = in_pool(here, || {
-            match how {
-                Advance::Global { dt } => self.advance(dt),
-                Advance::Bins { t_max } => self.advance_bins(t_max),
-            }?;
-            Ok(self.diagnostics_and_canary())
-        });
-        self.pool = pool;
-        if result.is_err() {
-            // A step that failed on some rank may hold ghosts still: the
-            // particles kept are the owned ones.
-            self.drop_ghosts_if_held();
-        }
-        let (mut d, canary) = result?;
-        let dt = self.time - before;
-        if !(canary.is_finite() && d.total.is_finite()) {
-            match self.comm() {
-                Some(_) => self.agreed(self.check_finite(self.steps))?,
-                None => self.check_finite(self.steps)?,
-            }
-        }
-        d.dt = dt;
-        let st = &mut self.stats;
-        st.time_other =
-            start.elapsed().as_secs_f64() - st.time_neighbours - st.time_density - st.time_force;
-        Ok(d)
-    }
-
-    /// DRIFT1, CALCFORCES, KICK, DRIFT2 and the next dt (inside the pool:
-    /// `self.pool` is `Inline` meanwhile, so nested loops run inline).
-    fn advance(&mut self, dt: f64) -> Result<()> {
-        // A value made non-finite between steps (the fields are public) is
-        // named before it can mislead the grid or the h iteration.
-        self.check_canary(self.steps + 1)?;
-        self.drift1(dt);
-        self.calc_forces(dt)?;
-        let kicked = self.kick(dt);
-        self.agreed(kicked)?;
-        self.drift2(dt);
-        self.time += dt;
-        self.steps += 1;
-        self.updates += self.n_total() as u64;
-        self.stats.bins = 1;
-        self.next_dt = self.courant_dt()?;
-        Ok(())
-    }
-
-    /// Steps until `t_end`, calling `observer` after each step; stops early
-    /// if the observer returns false.
-    pub fn run_until(
-        &mut self,
-        t_end: f64,
-        mut observer: impl FnMut(&Self, &Diagnostics<D>) -> bool,
-    ) -> Result<()> {
-        while self.time < t_end * (1.0 - 1e-12) {
-            let d = self.step_to(t_end)?;
-            if !observer(self, &d) {
-                break;
-            }
-        }
-        Ok(())
-    }
-
-    fn drift1(&mut self, dt: f64) {
-        let half = T::from_f64(0.5 * dt);
-        let p = &mut self.particles;
-        let domain = &self.domain;
-        in_pool(&self.pool, || {
-            for k in 0..D {
-                (p.pos[k].par_iter_mut(), p.vel_pred[k].par_iter_mut())
-                    .into_par_iter()
-                    .zip((p.vel[k].par_iter(), p.acc[k].par_iter()))
-                    .with_min_len(MIN_LEN)
-                    .for_each(|((x, vp), (&v, &a))| {
-                        *x = domain.wrap(k, *x + v * half);
-                        *vp = v + a * half;
-                    });
-            }
-            (p.u_pred.par_iter_mut(), p.u.par_iter(), p.du_dt.par_iter())
-                .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .for_each(|(up, &u, &du)| *up = u + du * half);
-        });
-        if self.config.density == DensityMethod::Continuity {
-            for i in 0..p.len() {
-                p.rho[i] = p.rho_state[i] + p.drho_dt[i] * half;
-            }
-        } else {
-            // First guess of h from the continuity equation over one step:
-            // dh/dt = -h/(d rho) d rho/dt; the Newton solve then needs few passes.
-            let full = T::from_f64(dt);
-            let lo = T::from_f64(0.8);
-            let hi = T::from_f64(1.25);
-            let one = T::from_f64(1.0);
-            let d = T::from_f64(D as f64);
-            in_pool(&self.pool, || {
-                (p.h.par_iter_mut(), p.drho_dt.par_iter(), p.rho.par_iter())
-                    .into_par_iter()
-                    .with_min_len(MIN_LEN)
-                    .for_each(|(h, &drho, &rho)| {
-                        let f = one - full * drho / (d * rho);
-                        *h *= f.max(lo).min(hi);
-                    });
-            });
-        }
-    }
-
-    fn kick(&mut self, dt: f64) -> Result<()> {
-        let dt_t = T::from_f64(dt);
-        let p = &mut self.particles;
-        let zero = T::splat(Default::default());
-        let evolves = self.config.eos.evolves_energy();
-        let bad = in_pool(&self.pool, || {
-            for k in 0..D {
-                (p.vel[k].par_iter_mut(), p.acc[k].par_iter())
-                    .into_par_iter()
-                    .with_min_len(MIN_LEN)
-                    .for_each(|(v, &a)| *v += a * dt_t);
-            }
-            if !evolves {
-                return None;
-            }
-            (p.u.par_iter_mut(), p.du_dt.par_iter())
-                .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .for_each(|(u, &du)| *u += du * dt_t);
-            p.u.par_iter()
-                .position_first(|&u| !(u > zero && u.is_finite()))
-        });
-        if let Some(i) = bad {
-            return Err(Error::InvalidValue {
-                id: p.id[i],
-                index: i,
-                field: "u",
-                value: p.u[i].to_f64(),
-                expected: "positive after the kick (time step too large for the energy equation)",
-            });
-        }
-        if self.config.density == DensityMethod::Continuity {
-            for i in 0..p.len() {
-                p.rho_state[i] += p.drho_dt[i] * dt_t;
-            }
-        }
-        Ok(())
-    }
-
-    fn drift2(&mut self, dt: f64) {
-        let half = T::from_f64(0.5 * dt);
-        let p = &mut self.particles;
-        let domain = &self.domain;
-        in_pool(&self.pool, || {
-            for k in 0..D {
-                (p.pos[k].par_iter_mut(), p.vel[k].par_iter())
-                    .into_par_iter()
-                    .with_min_len(MIN_LEN)
-                    .for_each(|(x, &v)| *x = domain.wrap(k, *x + v * half));
-            }
-        });
-    }
-
-    /// dt = cfl * min_a h_a / v_sig_a, and no more than 0.25 u/|du/dt| where
-    /// u falls (keeps u positive); or the fixed step.
-    fn courant_dt(&self) -> Result<f64> {
-        if let Some(dt) = self.config.fixed_dt {
-            return Ok(dt);
-        }
-        let p = &self.particles;
-        let (cfl, evolves) = (self.config.cfl, self.config.eos.evolves_energy());
-        // A minimum: exact, so the same for any split.
-        let dt = in_pool(&self.pool, || {
-            (0..p.len())
-                .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .map(|i| particle_dt(p, i, cfl, evolves))
-                .reduce(|| f64::INFINITY, f64::min)
-        });
-        let dt = match self.comm() {
-            Some(c) => crate::comm::min_f64(c, [dt])[0],
-            None => dt,
-        };
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::InvalidConfig {
-                name: "dt",
-                value: dt.to_string(),
-                reason: "no signal velocity to set a time step (cold, static gas): give a fixed dt"
-                    .into(),
-            });
-        }
-        Ok(dt)
     }
 
     /// The seed's interpolation of `field` (one value per particle, current
@@ -689,35 +455,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             dist: None,
         }
     }
-}
-
-/// One particle's step: cfl h / v_sig, and no more than 0.25 u/|du/dt|
-/// where u falls.
-fn particle_dt<T: Real, const D: usize>(
-    p: &Particles<T, D>,
-    i: usize,
-    cfl: f64,
-    evolves: bool,
-) -> f64 {
-    let mut dt = f64::INFINITY;
-    let v = p.v_sig[i].to_f64();
-    if v > 0.0 {
-        dt = dt.min(cfl * p.h[i].to_f64() / v);
-    }
-    let du = p.du_dt[i].to_f64();
-    if du < 0.0 && evolves {
-        dt = dt.min(0.25 * p.u[i].to_f64() / -du);
-    }
-    dt
-}
-
-/// How a step advances.
-#[derive(Clone, Copy)]
-enum Advance {
-    /// Everybody by `dt`.
-    Global { dt: f64 },
-    /// To the next end of a particle's step, within a block ending by `t_max`.
-    Bins { t_max: f64 },
 }
 
 /// A config made for another dimension (`Config::new(dim, ..)`) would

@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::{in_pool, Simulation, MIN_LEN};
+use super::pool::in_pool;
+use super::{Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
 

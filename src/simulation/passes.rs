@@ -3,7 +3,7 @@
 //! symmetric over everybody or gathered over a list. Shared by the h
 //! iteration and the force computation, so it sits apart from both.
 
-use super::{in_pool, Pool};
+use super::pool::{in_pool, Pool};
 use crate::engine::{self, Engine, Geometry, Interaction};
 use crate::grid::CellGrid;
 use crate::real::Real;

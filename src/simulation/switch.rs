@@ -5,7 +5,8 @@
 
 use rayon::prelude::*;
 
-use super::{in_pool, Simulation, MIN_LEN};
+use super::pool::in_pool;
+use super::{Simulation, MIN_LEN};
 use crate::config::{AlphaSource, Config};
 use crate::real::Real;
 
