@@ -16,7 +16,7 @@ XI0_2D_GAMMA_5_3 = 1.1538
 
 
 def cubic_w2d(r, h):
-    """The library's M4 cubic spline in 2D, support radius h (README)."""
+    """The library's M4 cubic spline in 2D, support radius h (docs/SCHEMES.md)."""
     q = r / h
     sigma = 80.0 / (7.0 * np.pi * h * h)
     return sigma * np.where(

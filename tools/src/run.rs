@@ -1198,7 +1198,7 @@ fn drive<T: Real, const D: usize>(
         write_snapshots(w, plan, "final", &final_formats)
     })?;
     if let Err(e) = result {
-        // What the failed step left (README: "When a step fails").
+        // What the failed step left (docs/CLI.md: "When a step fails").
         let held = match &e {
             simd_sph::Error::NonFinite { .. } => {
                 "the state in which the value was found".to_string()
