@@ -283,6 +283,13 @@ pub fn newton_h(
         *hi = hi.min(h);
     }
     let newton = if df > 0.0 { h - f / df } else { f64::NAN };
+    // Converged by the Newton step itself, before the bracket is asked: a
+    // step that rounds onto h (or just past the side of the bracket that h
+    // itself set) would otherwise read as leaving it and double or halve a
+    // converged h.
+    if newton.is_finite() && (newton - h).abs() <= tolerance * h {
+        return HStep::Converged;
+    }
     let mut next = newton;
     if !(next > *lo && next < *hi && next.is_finite()) {
         next = if hi.is_finite() && *lo > 0.0 {

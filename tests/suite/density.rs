@@ -325,3 +325,45 @@ fn continuity_density_follows_summation_1d() {
 fn continuity_density_follows_summation_2d() {
     continuity_case::<2>(40, 0.3);
 }
+
+/// A Newton step that rounds onto h ends the iteration: it must not read as
+/// leaving the bracket that h itself closed, which doubled (or halved) a
+/// converged h and sent the iteration on a detour of tens of passes or past
+/// the support limit (seen on a 2D periodic lattice at tolerance 1e-12).
+#[test]
+fn newton_step_onto_h_converges() {
+    use simd_sph::density::{newton_h, HStep};
+    let (h, mass, neighbours) = (0.3, 1.0 / 64.0, 18.0);
+    let target = mass * neighbours / (std::f64::consts::PI * h * h);
+    for rho in [target * (1.0 - 1e-16), target, target * (1.0 + 1e-16)] {
+        let (mut lo, mut hi) = (0.0, f64::INFINITY);
+        let step = newton_h(
+            2,
+            h,
+            rho,
+            -target / h,
+            mass,
+            neighbours,
+            1e-12,
+            &mut lo,
+            &mut hi,
+        );
+        assert_eq!(step, HStep::Converged, "rho = target * {}", rho / target);
+    }
+    // Far from the root it still steps, towards it.
+    let (mut lo, mut hi) = (0.0, f64::INFINITY);
+    match newton_h(
+        2,
+        h,
+        0.5 * target,
+        -target / h,
+        mass,
+        neighbours,
+        1e-12,
+        &mut lo,
+        &mut hi,
+    ) {
+        HStep::Next(next) => assert!(next > h, "too few neighbours: h grows ({next})"),
+        HStep::Converged => panic!("converged at half the target density"),
+    }
+}

@@ -101,7 +101,9 @@ fn simulations_match<T: Real, const D: usize>(layout: Layout, side: usize, perio
     };
     passes_match::<T, T::Lanes, D>(&want, &format!("{what} lanes"));
     passes_match::<T, T, D>(&want, &format!("{what} one lane"));
-    let got = sim::<T, D>(layout, side, periodic, true, h_tol).unwrap();
+    let got = sim::<T, D>(layout, side, periodic, true, h_tol).unwrap_or_else(|e| {
+        panic!("{what}: the lane path failed where the reference did not: {e:?}")
+    });
     let t = tol::<T>().max(20.0 * D as f64 * h_tol.max(100.0 * T::EPSILON.to_f64()));
     // Sorted by id: an open box is gridded by the largest h, which may
     // differ in the last bits and then orders the particles differently.
