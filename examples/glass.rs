@@ -1,5 +1,5 @@
 //! Makes a glass (no cache) and prints its time, SPH density contrast and
-//! power spectrum peak: `cargo run --release --example glass [dim] [n]
+//! power spectrum peak: `cargo run --release --features dev-examples --example glass [dim] [n]
 //! [steps] [damping] [cfl] [polish] [beta] [seed]` (defaults: 2 128, the library's
 //! relaxation, seed 1).
 use simd_sph::glass;

@@ -1,6 +1,6 @@
 //! Times the density and force passes: scalar reference, lane engine on one
 //! lane, lane engine on `Real::Lanes`, each with 1 and 2 threads.
-//! `cargo run --release --example passes [log2 N] [reps]` (2D f32, uniform periodic box).
+//! `cargo run --release --features dev-examples --example passes [log2 N] [reps]` (2D f32, uniform periodic box).
 use simd_sph::density::Density;
 use simd_sph::engine::{self, Engine, Geometry};
 use simd_sph::force::Force;

@@ -81,7 +81,7 @@ impl Problem {
     /// the blasts, whose steps span decades (README job, Sedov 128^2: 243
     /// against 1295 full-box updates); elsewhere the library's global step
     /// (bins cost 9-18% more on the uniform box and KH, where every
-    /// particle needs about the same step: BENCHMARKS.md).
+    /// particle needs about the same step: docs/benchmarks-history.md).
     pub fn default_timestep(self) -> Option<TimeStepping> {
         matches!(self, Problem::Sedov | Problem::Noh).then_some(TimeStepping::Bins)
     }
@@ -215,39 +215,4 @@ fn as_d<T: Real, const D: usize>(s: Setup<T, 2>) -> Setup<T, D> {
     assert_eq!(D, 2, "only called for 2D problems in 2D");
     let any: Box<dyn std::any::Any> = Box::new(s);
     *any.downcast::<Setup<T, D>>().expect("D == 2")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_read_back_and_2d_problems_refuse_3d() {
-        for p in Problem::ALL {
-            assert_eq!(p.name().parse::<Problem>().unwrap(), p);
-        }
-        assert!("sedov2".parse::<Problem>().is_err());
-        let e = setup::<f64, 3>(Problem::Kh, &ProblemOptions::default()).unwrap_err();
-        assert!(e.to_string().contains("two-dimensional"), "{e}");
-        let o = ProblemOptions {
-            n: Some(16),
-            gamma: Some(1.4),
-            ..Default::default()
-        };
-        let s = setup::<f64, 2>(Problem::Gresho, &o).unwrap();
-        assert_eq!(s.gamma, 1.4);
-        assert_eq!(
-            s.particles.len(),
-            setup::<f64, 2>(
-                Problem::Gresho,
-                &ProblemOptions {
-                    n: Some(16),
-                    ..Default::default()
-                }
-            )
-            .unwrap()
-            .particles
-            .len()
-        );
-    }
 }

@@ -1,4 +1,4 @@
-//! The Rust side of the C path's overhead figure (BENCHMARKS.md): the same
+//! The Rust side of the C path's overhead figure (docs/benchmarks-history.md): the same
 //! 2D Sedov set-up as `examples/c/sedov.c --bench SIDE STEPS`, stepped
 //! through the facade `simd_sph_embed::Sim` directly.
 //!

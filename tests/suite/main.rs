@@ -25,6 +25,7 @@ mod fuzz_simulation;
 mod glass;
 mod kernel;
 mod neighbours;
+mod problem;
 mod reorder;
 mod schemes;
 mod sedov;
