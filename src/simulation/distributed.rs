@@ -286,10 +286,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             return Self::new(particles, domain, config);
         }
         // Every fallible piece inside is agreed on where it happens.
-        Self::new_on_ranks(particles, domain, config, comm)
+        super::compiled::new(particles, domain, config, Some(comm))
     }
 
-    fn new_on_ranks(
+    pub(super) fn new_on_ranks(
         particles: Particles<T, D>,
         domain: Domain<T, D>,
         config: Config,

@@ -21,27 +21,38 @@ use crate::real::Real;
 /// 64 us on 2).
 const SMALL_SYSTEM: usize = 2048;
 
+use super::compiled;
+
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// One step, landing on `t_max` rather than beyond it: a leapfrog step
     /// of `next_dt` (or less) with a global step; with bins, the advance to
     /// the next time at which some particle's step ends (a block never
     /// reaches past `t_max`, so every particle is synchronised there).
     pub fn step_to(&mut self, t_max: f64) -> Result<Diagnostics<D>> {
+        compiled::step(self, Some(t_max))
+    }
+
+    /// One leapfrog step of `next_dt` (with bins: one step towards no end time).
+    pub fn step(&mut self) -> Result<Diagnostics<D>> {
+        compiled::step(self, None)
+    }
+
+    /// `step_to(t_max)`, or `step()` for `None`: the body, which
+    /// [`compiled`] compiles once for every instance.
+    pub(super) fn step_here(&mut self, t_max: Option<f64>) -> Result<Diagnostics<D>> {
+        let Some(t_max) = t_max else {
+            if self.uses_bins() {
+                return self.step_with(Advance::Bins {
+                    t_max: f64::INFINITY,
+                });
+            }
+            return self.step_dt(self.next_dt);
+        };
         if self.uses_bins() {
             return self.step_with(Advance::Bins { t_max });
         }
         let dt = self.next_dt.min(t_max - self.time).max(0.0);
         self.step_dt(dt)
-    }
-
-    /// One leapfrog step of `next_dt` (with bins: one step towards no end time).
-    pub fn step(&mut self) -> Result<Diagnostics<D>> {
-        if self.uses_bins() {
-            return self.step_with(Advance::Bins {
-                t_max: f64::INFINITY,
-            });
-        }
-        self.step_dt(self.next_dt)
     }
 
     /// Whether steps run on time bins (also to finish a block begun with

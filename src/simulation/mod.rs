@@ -161,6 +161,7 @@ pub struct Simulation<T: Real, const D: usize> {
 }
 
 mod bins;
+mod compiled;
 mod diagnostics;
 mod distributed;
 mod forces;
@@ -175,6 +176,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// Checks the input, estimates h where all h are zero, and computes the
     /// forces at t = 0 (the seed's DRIFT1(0); CALCFORCES()).
     pub fn new(particles: Particles<T, D>, domain: Domain<T, D>, config: Config) -> Result<Self> {
+        compiled::new(particles, domain, config, None)
+    }
+
+    /// The body of [`Simulation::new`], which [`compiled`] compiles once
+    /// for every instance.
+    fn new_here(particles: Particles<T, D>, domain: Domain<T, D>, config: Config) -> Result<Self> {
         if !(1..=3).contains(&D) {
             return Err(Error::InvalidConfig {
                 name: "dimension",

@@ -1,0 +1,146 @@
+//! The entry points that reach the passes, compiled once, in this crate,
+//! for the six instances a simulation can be (f32 and f64 in 1, 2 and 3
+//! dimensions).
+//!
+//! Rust compiles a generic function in every crate that calls it with
+//! concrete types (release builds share no instances across crates), and
+//! the step is the whole generic engine: three kernels, three interactions,
+//! the lane and scalar passes. Called from the command line, the C and
+//! Python layer and every test binary, it was optimised once per crate:
+//! most of the build. So [`Simulation::new`], [`Simulation::step`] and
+//! [`Simulation::step_to`] are thin generic wrappers that hand the
+//! simulation to a non-generic function here as `&mut dyn Any`; it finds
+//! the concrete instance and runs the body. The bodies are then compiled
+//! here only, and every other crate links to them. The cost is one type
+//! comparison per call; the numbers are the same code's.
+
+use std::any::Any;
+use std::sync::Arc;
+
+use super::{Diagnostics, Simulation};
+use crate::comm::Comm;
+use crate::config::Config;
+use crate::domain::Domain;
+use crate::error::{Error, Result};
+use crate::particles::Particles;
+use crate::real::Real;
+
+/// Calls `$body!(T, D)` for each of the six instances.
+macro_rules! each_instance {
+    ($body:ident) => {
+        $body!(f32, 1);
+        $body!(f32, 2);
+        $body!(f32, 3);
+        $body!(f64, 1);
+        $body!(f64, 2);
+        $body!(f64, 3);
+    };
+}
+
+/// The error for a simulation of another precision or dimension (only
+/// f32 and f64 in 1 to 3 dimensions exist).
+fn not_an_instance<T: Real, const D: usize>() -> Error {
+    Error::InvalidConfig {
+        name: "dimension",
+        value: format!("{} in {D}D", T::NAME),
+        reason: "a simulation is f32 or f64 in 1, 2 or 3 dimensions".into(),
+    }
+}
+
+/// [`Simulation::new`] (`comm` None) or [`Simulation::new_distributed`]
+/// over more than one rank.
+pub(super) fn new<T: Real, const D: usize>(
+    particles: Particles<T, D>,
+    domain: Domain<T, D>,
+    config: Config,
+    comm: Option<Arc<dyn Comm>>,
+) -> Result<Simulation<T, D>> {
+    let mut args = Some((particles, domain, config, comm));
+    let mut out: Option<Result<Simulation<T, D>>> = None;
+    new_any(&mut args, &mut out);
+    out.unwrap_or_else(|| Err(not_an_instance::<T, D>()))
+}
+
+/// Takes the arguments out of `args` (an `Option` of the tuple of
+/// [`new`]) and puts the result into `out`, for the instance they belong
+/// to; leaves `out` as it is for no instance.
+#[inline(never)]
+fn new_any(args: &mut dyn Any, out: &mut dyn Any) {
+    macro_rules! try_instance {
+        ($t:ty, $d:literal) => {{
+            type Args = Option<(
+                Particles<$t, $d>,
+                Domain<$t, $d>,
+                Config,
+                Option<Arc<dyn Comm>>,
+            )>;
+            if let Some(args) = args.downcast_mut::<Args>() {
+                let (particles, domain, config, comm) =
+                    args.take().expect("the arguments are taken once");
+                let made = match comm {
+                    None => Simulation::<$t, $d>::new_here(particles, domain, config),
+                    Some(c) => Simulation::<$t, $d>::new_on_ranks(particles, domain, config, c),
+                };
+                if let Some(out) = out.downcast_mut::<Option<Result<Simulation<$t, $d>>>>() {
+                    *out = Some(made);
+                }
+                return;
+            }
+        }};
+    }
+    each_instance!(try_instance);
+}
+
+/// [`Simulation::step_to`] (`Some(t_max)`) or [`Simulation::step`].
+pub(super) fn step<T: Real, const D: usize>(
+    sim: &mut Simulation<T, D>,
+    t_max: Option<f64>,
+) -> Result<Diagnostics<D>> {
+    let mut out: Option<Result<Diagnostics<D>>> = None;
+    step_any(sim, t_max, &mut out);
+    out.unwrap_or_else(|| Err(not_an_instance::<T, D>()))
+}
+
+/// Steps `sim` (a [`Simulation`]) and puts the result into `out`; leaves
+/// `out` as it is for no instance.
+#[inline(never)]
+fn step_any(sim: &mut dyn Any, t_max: Option<f64>, out: &mut dyn Any) {
+    macro_rules! try_instance {
+        ($t:ty, $d:literal) => {
+            if let Some(sim) = sim.downcast_mut::<Simulation<$t, $d>>() {
+                let stepped = sim.step_here(t_max);
+                if let Some(out) = out.downcast_mut::<Option<Result<Diagnostics<$d>>>>() {
+                    *out = Some(stepped);
+                }
+                return;
+            }
+        };
+    }
+    each_instance!(try_instance);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ic;
+
+    /// The wrappers reach the bodies: a step through them is the body's
+    /// step, bit for bit, for an instance of each precision.
+    #[test]
+    fn wrappers_run_the_bodies() {
+        fn check<T: Real>() {
+            let s = ic::sedov::<T, 2>(16, 1.0, 1.0, 5.0 / 3.0).unwrap();
+            let config = Config::new(2, s.gamma);
+            let made = Simulation::new(s.particles.clone(), s.domain, config.clone()).unwrap();
+            let here = Simulation::new_here(s.particles, s.domain, config).unwrap();
+            assert!(made.particles == here.particles, "{}: new", T::NAME);
+            let (mut a, mut b) = (made, here);
+            let da = a.step_to(1.0).unwrap();
+            let db = b.step_here(Some(1.0)).unwrap();
+            assert_eq!(da.total.to_bits(), db.total.to_bits(), "{}", T::NAME);
+            assert!(a.particles == b.particles, "{}: step", T::NAME);
+        }
+        check::<f32>();
+        check::<f64>();
+    }
+}
