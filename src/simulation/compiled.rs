@@ -13,7 +13,13 @@
 //! the concrete instance and runs the body. The bodies are then compiled
 //! here only, and every other crate links to them. The cost is one type
 //! comparison per call; the numbers are the same code's.
+//!
+//! The library's own unit tests (`cfg(test)`, a crate of their own) call
+//! the bodies directly: routed, their build would compile all six
+//! instances a second time for tests that step none of them. Every
+//! integration test goes through the routing.
 
+#[cfg(not(test))]
 use std::any::Any;
 use std::sync::Arc;
 
@@ -21,11 +27,14 @@ use super::{Diagnostics, Simulation};
 use crate::comm::Comm;
 use crate::config::Config;
 use crate::domain::Domain;
-use crate::error::{Error, Result};
+#[cfg(not(test))]
+use crate::error::Error;
+use crate::error::Result;
 use crate::particles::Particles;
 use crate::real::Real;
 
 /// Calls `$body!(T, D)` for each of the six instances.
+#[cfg(not(test))]
 macro_rules! each_instance {
     ($body:ident) => {
         $body!(f32, 1);
@@ -39,6 +48,7 @@ macro_rules! each_instance {
 
 /// The error for a simulation of another precision or dimension (only
 /// f32 and f64 in 1 to 3 dimensions exist).
+#[cfg(not(test))]
 fn not_an_instance<T: Real, const D: usize>() -> Error {
     Error::InvalidConfig {
         name: "dimension",
@@ -55,15 +65,24 @@ pub(super) fn new<T: Real, const D: usize>(
     config: Config,
     comm: Option<Arc<dyn Comm>>,
 ) -> Result<Simulation<T, D>> {
-    let mut args = Some((particles, domain, config, comm));
-    let mut out: Option<Result<Simulation<T, D>>> = None;
-    new_any(&mut args, &mut out);
-    out.unwrap_or_else(|| Err(not_an_instance::<T, D>()))
+    #[cfg(test)]
+    return match comm {
+        None => Simulation::new_here(particles, domain, config),
+        Some(c) => Simulation::new_on_ranks(particles, domain, config, c),
+    };
+    #[cfg(not(test))]
+    {
+        let mut args = Some((particles, domain, config, comm));
+        let mut out: Option<Result<Simulation<T, D>>> = None;
+        new_any(&mut args, &mut out);
+        out.unwrap_or_else(|| Err(not_an_instance::<T, D>()))
+    }
 }
 
 /// Takes the arguments out of `args` (an `Option` of the tuple of
 /// [`new`]) and puts the result into `out`, for the instance they belong
 /// to; leaves `out` as it is for no instance.
+#[cfg(not(test))]
 #[inline(never)]
 fn new_any(args: &mut dyn Any, out: &mut dyn Any) {
     macro_rules! try_instance {
@@ -96,13 +115,19 @@ pub(super) fn step<T: Real, const D: usize>(
     sim: &mut Simulation<T, D>,
     t_max: Option<f64>,
 ) -> Result<Diagnostics<D>> {
-    let mut out: Option<Result<Diagnostics<D>>> = None;
-    step_any(sim, t_max, &mut out);
-    out.unwrap_or_else(|| Err(not_an_instance::<T, D>()))
+    #[cfg(test)]
+    return sim.step_here(t_max);
+    #[cfg(not(test))]
+    {
+        let mut out: Option<Result<Diagnostics<D>>> = None;
+        step_any(sim, t_max, &mut out);
+        out.unwrap_or_else(|| Err(not_an_instance::<T, D>()))
+    }
 }
 
 /// Steps `sim` (a [`Simulation`]) and puts the result into `out`; leaves
 /// `out` as it is for no instance.
+#[cfg(not(test))]
 #[inline(never)]
 fn step_any(sim: &mut dyn Any, t_max: Option<f64>, out: &mut dyn Any) {
     macro_rules! try_instance {
@@ -117,30 +142,4 @@ fn step_any(sim: &mut dyn Any, t_max: Option<f64>, out: &mut dyn Any) {
         };
     }
     each_instance!(try_instance);
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::ic;
-
-    /// The wrappers reach the bodies: a step through them is the body's
-    /// step, bit for bit, for an instance of each precision.
-    #[test]
-    fn wrappers_run_the_bodies() {
-        fn check<T: Real>() {
-            let s = ic::sedov::<T, 2>(16, 1.0, 1.0, 5.0 / 3.0).unwrap();
-            let config = Config::new(2, s.gamma);
-            let made = Simulation::new(s.particles.clone(), s.domain, config.clone()).unwrap();
-            let here = Simulation::new_here(s.particles, s.domain, config).unwrap();
-            assert!(made.particles == here.particles, "{}: new", T::NAME);
-            let (mut a, mut b) = (made, here);
-            let da = a.step_to(1.0).unwrap();
-            let db = b.step_here(Some(1.0)).unwrap();
-            assert_eq!(da.total.to_bits(), db.total.to_bits(), "{}", T::NAME);
-            assert!(a.particles == b.particles, "{}: step", T::NAME);
-        }
-        check::<f32>();
-        check::<f64>();
-    }
 }
