@@ -14,8 +14,6 @@
 //! SIMD_SPH_REQUIRE_SWIFTSIMIO=1 (CI), where that fails them.
 #![cfg(feature = "hdf5")]
 
-use crate::common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
