@@ -32,5 +32,8 @@ VENV="$(cd "$VENV" && pwd)"  # absolute: the build hooks run in python/
 "$VENV/bin/python" -m pip install --quiet "maturin>=1.5,<2" numpy pytest
 # The venv's maturin builds it (no isolated build env to download anew);
 # maturin's PEP 517 hooks run the `maturin` program, so its bin goes on PATH.
-PATH="$VENV/bin:$PATH" "$VENV/bin/python" -m pip install --quiet --no-build-isolation ./python
+# The root workspace's target dir: the package's dependencies are the
+# root's crates at the same versions, features and flags, already built by
+# the test command, so only the Python layer compiles here.
+CARGO_TARGET_DIR="$(pwd)/target" PATH="$VENV/bin:$PATH" "$VENV/bin/python" -m pip install --quiet --no-build-isolation ./python
 "$VENV/bin/python" -c "import simd_sph, numpy; print('simd_sph', simd_sph.__version__, 'numpy', numpy.__version__)"
