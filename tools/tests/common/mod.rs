@@ -67,6 +67,39 @@ pub fn s(p: &Path) -> &str {
 #[cfg(feature = "hdf5")]
 pub mod h5w {
     use hdf5_metno as h5;
+    use std::path::Path;
+
+    /// Writes an HDF5 file at `path` with `write`, through a scratch file
+    /// that is then copied into place.
+    ///
+    /// Why: HDF5 opens files without close-on-exec and locks them
+    /// (flock). A `simd-sph` child that another test spawns while this
+    /// process has the file open inherits the descriptor, and with it the
+    /// lock, for as long as that child runs; a child of this test then
+    /// fails to open the file ("unable to lock file, errno = 11"). The
+    /// copy is a new inode that no descriptor from HDF5 ever pointed at.
+    pub fn create(path: &Path, write: impl FnOnce(&h5::File)) {
+        let scratch = path.with_extension("scratch.hdf5");
+        let f = h5::File::create(&scratch).unwrap();
+        write(&f);
+        f.close().unwrap();
+        let _ = std::fs::remove_file(path);
+        std::fs::copy(&scratch, path).unwrap();
+        std::fs::remove_file(&scratch).unwrap();
+    }
+
+    /// Edits the HDF5 file at `path` in place with `edit`, through a
+    /// scratch copy (see [`create`] for why).
+    pub fn edit(path: &Path, edit: impl FnOnce(&h5::File)) {
+        let scratch = path.with_extension("scratch.hdf5");
+        std::fs::copy(path, &scratch).unwrap();
+        let f = h5::File::open_rw(&scratch).unwrap();
+        edit(&f);
+        f.close().unwrap();
+        let _ = std::fs::remove_file(path);
+        std::fs::copy(&scratch, path).unwrap();
+        std::fs::remove_file(&scratch).unwrap();
+    }
 
     /// An attribute holding the array `v`.
     pub fn attr<T: h5::H5Type>(g: &h5::Group, name: &str, v: &[T]) {

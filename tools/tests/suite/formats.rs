@@ -148,9 +148,8 @@ fn hdf5_needs_the_feature() {
 #[cfg(feature = "hdf5")]
 mod hdf5_ic {
     use super::*;
-    use hdf5_metno as h5;
 
-    use crate::common::h5w::{attr, dataset, scalar};
+    use crate::common::h5w::{attr, create, dataset, edit, scalar};
 
     /// Lattice of n^dim points in the unit box, as N x 3 rows (z = 0 in 2D).
     fn lattice(n: usize, dim: usize) -> Vec<f64> {
@@ -170,29 +169,28 @@ mod hdf5_ic {
     /// counts, masses in MassTable, no SmoothingLength.
     fn gadget_3d(path: &Path, n: usize) -> usize {
         let total = n * n * n;
-        let f = h5::File::create(path).unwrap();
-        let h = f.create_group("Header").unwrap();
-        scalar(&h, "BoxSize", 1.0f64);
-        attr(&h, "NumPart_ThisFile", &[total as u32, 0, 0, 0, 0, 0]);
-        attr(&h, "NumPart_Total", &[total as u32, 0, 0, 0, 0, 0]);
-        attr(&h, "NumPart_Total_HighWord", &[0u32; 6]);
-        attr(
-            &h,
-            "MassTable",
-            &[1.0 / total as f64, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
-        scalar(&h, "Time", 0.0f64);
-        scalar(&h, "NumFilesPerSnapshot", 1i32);
-        scalar(&h, "Flag_Entropy_ICs", 0i32);
-        let g = f.create_group("PartType0").unwrap();
-        let pos: Vec<f32> = lattice(n, 3).iter().map(|&x| x as f32).collect();
-        dataset(&g, "Coordinates", &[total, 3], &pos);
-        dataset(&g, "Velocities", &[total, 3], &vec![0.0f32; 3 * total]);
-        let ids: Vec<u32> = (1..=total as u32).collect();
-        dataset(&g, "ParticleIDs", &[total], &ids);
-        dataset(&g, "InternalEnergy", &[total], &vec![1.0f32; total]);
-        drop((g, h));
-        f.close().unwrap();
+        create(path, |f| {
+            let h = f.create_group("Header").unwrap();
+            scalar(&h, "BoxSize", 1.0f64);
+            attr(&h, "NumPart_ThisFile", &[total as u32, 0, 0, 0, 0, 0]);
+            attr(&h, "NumPart_Total", &[total as u32, 0, 0, 0, 0, 0]);
+            attr(&h, "NumPart_Total_HighWord", &[0u32; 6]);
+            attr(
+                &h,
+                "MassTable",
+                &[1.0 / total as f64, 0.0, 0.0, 0.0, 0.0, 0.0],
+            );
+            scalar(&h, "Time", 0.0f64);
+            scalar(&h, "NumFilesPerSnapshot", 1i32);
+            scalar(&h, "Flag_Entropy_ICs", 0i32);
+            let g = f.create_group("PartType0").unwrap();
+            let pos: Vec<f32> = lattice(n, 3).iter().map(|&x| x as f32).collect();
+            dataset(&g, "Coordinates", &[total, 3], &pos);
+            dataset(&g, "Velocities", &[total, 3], &vec![0.0f32; 3 * total]);
+            let ids: Vec<u32> = (1..=total as u32).collect();
+            dataset(&g, "ParticleIDs", &[total], &ids);
+            dataset(&g, "InternalEnergy", &[total], &vec![1.0f32; total]);
+        });
         total
     }
 
@@ -200,26 +198,25 @@ mod hdf5_ic {
     /// f64 data, plural dataset names, 64-bit ids, Masses, a velocity.
     fn swift_2d(path: &Path, n: usize) -> usize {
         let total = n * n;
-        let f = h5::File::create(path).unwrap();
-        let h = f.create_group("Header").unwrap();
-        scalar(&h, "Dimension", 2i32);
-        attr(&h, "BoxSize", &[1.0f64, 1.0, 1.0]);
-        attr(&h, "NumPart_ThisFile", &[total as u64, 0, 0, 0, 0, 0]);
-        attr(&h, "NumPart_Total", &[total as u64, 0, 0, 0, 0, 0]);
-        scalar(&h, "Time", 0.0f64);
-        let g = f.create_group("PartType0").unwrap();
-        dataset(&g, "Coordinates", &[total, 3], &lattice(n, 2));
-        let mut vel = vec![0.0f64; 3 * total];
-        for i in 0..total {
-            vel[3 * i] = 0.1;
-        }
-        dataset(&g, "Velocities", &[total, 3], &vel);
-        let ids: Vec<u64> = (0..total as u64).collect();
-        dataset(&g, "ParticleIDs", &[total], &ids);
-        dataset(&g, "Masses", &[total], &vec![1.0 / total as f64; total]);
-        dataset(&g, "InternalEnergies", &[total], &vec![1.5f64; total]);
-        drop((g, h));
-        f.close().unwrap();
+        create(path, |f| {
+            let h = f.create_group("Header").unwrap();
+            scalar(&h, "Dimension", 2i32);
+            attr(&h, "BoxSize", &[1.0f64, 1.0, 1.0]);
+            attr(&h, "NumPart_ThisFile", &[total as u64, 0, 0, 0, 0, 0]);
+            attr(&h, "NumPart_Total", &[total as u64, 0, 0, 0, 0, 0]);
+            scalar(&h, "Time", 0.0f64);
+            let g = f.create_group("PartType0").unwrap();
+            dataset(&g, "Coordinates", &[total, 3], &lattice(n, 2));
+            let mut vel = vec![0.0f64; 3 * total];
+            for i in 0..total {
+                vel[3 * i] = 0.1;
+            }
+            dataset(&g, "Velocities", &[total, 3], &vel);
+            let ids: Vec<u64> = (0..total as u64).collect();
+            dataset(&g, "ParticleIDs", &[total], &ids);
+            dataset(&g, "Masses", &[total], &vec![1.0 / total as f64; total]);
+            dataset(&g, "InternalEnergies", &[total], &vec![1.5f64; total]);
+        });
         total
     }
 
@@ -283,12 +280,12 @@ mod hdf5_ic {
         // An IC without Velocities names the dataset.
         let f = d.join("novel.hdf5");
         swift_2d(&f, 4);
-        let file = h5::File::open_rw(&f).unwrap();
-        file.group("PartType0")
-            .unwrap()
-            .unlink("Velocities")
-            .unwrap();
-        file.close().unwrap();
+        edit(&f, |file| {
+            file.group("PartType0")
+                .unwrap()
+                .unlink("Velocities")
+                .unwrap();
+        });
         let e = fails(&["run", "--ic", s(&f), "--out", s(&d)]);
         assert!(e.contains("PartType0/Velocities"), "{e}");
     }

@@ -134,34 +134,31 @@ fn csv_positions_on_and_beyond_the_periodic_edge_are_wrapped() {
 #[cfg(feature = "hdf5")]
 mod hdf5_ic {
     use super::*;
-    use hdf5_metno as h5;
-
-    use crate::common::h5w::{attr, dataset, scalar};
+    use crate::common::h5w::{attr, create, dataset, scalar};
 
     /// SWIFT's makeIC layout in 2D: no HydroScheme group, no marker,
     /// SmoothingLength `h` (SWIFT's convention) when given.
     pub(crate) fn swift_ic(path: &std::path::Path, rows: &[(u64, f64, f64)], h: Option<f64>) {
         let n = rows.len();
-        let f = h5::File::create(path).unwrap();
-        let hd = f.create_group("Header").unwrap();
-        scalar(&hd, "Dimension", 2i32);
-        attr(&hd, "BoxSize", &[1.0f64, 1.0, 1.0]);
-        attr(&hd, "NumPart_ThisFile", &[n as u64, 0, 0, 0, 0, 0]);
-        attr(&hd, "NumPart_Total", &[n as u64, 0, 0, 0, 0, 0]);
-        scalar(&hd, "Time", 0.0f64);
-        let g = f.create_group("PartType0").unwrap();
-        let coords: Vec<f64> = rows.iter().flat_map(|r| [r.1, r.2, 0.0]).collect();
-        dataset(&g, "Coordinates", &[n, 3], &coords);
-        dataset(&g, "Velocities", &[n, 3], &vec![0.0f64; 3 * n]);
-        let ids: Vec<u64> = rows.iter().map(|r| r.0).collect();
-        dataset(&g, "ParticleIDs", &[n], &ids);
-        dataset(&g, "Masses", &[n], &vec![1.0 / n as f64; n]);
-        dataset(&g, "InternalEnergy", &[n], &vec![1.0f64; n]);
-        if let Some(h) = h {
-            dataset(&g, "SmoothingLength", &[n], &vec![h; n]);
-        }
-        drop((g, hd));
-        f.close().unwrap();
+        create(path, |f| {
+            let hd = f.create_group("Header").unwrap();
+            scalar(&hd, "Dimension", 2i32);
+            attr(&hd, "BoxSize", &[1.0f64, 1.0, 1.0]);
+            attr(&hd, "NumPart_ThisFile", &[n as u64, 0, 0, 0, 0, 0]);
+            attr(&hd, "NumPart_Total", &[n as u64, 0, 0, 0, 0, 0]);
+            scalar(&hd, "Time", 0.0f64);
+            let g = f.create_group("PartType0").unwrap();
+            let coords: Vec<f64> = rows.iter().flat_map(|r| [r.1, r.2, 0.0]).collect();
+            dataset(&g, "Coordinates", &[n, 3], &coords);
+            dataset(&g, "Velocities", &[n, 3], &vec![0.0f64; 3 * n]);
+            let ids: Vec<u64> = rows.iter().map(|r| r.0).collect();
+            dataset(&g, "ParticleIDs", &[n], &ids);
+            dataset(&g, "Masses", &[n], &vec![1.0 / n as f64; n]);
+            dataset(&g, "InternalEnergy", &[n], &vec![1.0f64; n]);
+            if let Some(h) = h {
+                dataset(&g, "SmoothingLength", &[n], &vec![h; n]);
+            }
+        });
     }
 
     #[test]
