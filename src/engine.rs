@@ -368,11 +368,110 @@ struct Target<T> {
     own: bool,
 }
 
-/// Symmetric pass for the particles a of one cell (`run.start..cell_end`):
-/// the self pair and the pairs a < b of `run` (the cell, possibly continued
-/// by a neighbour that follows it in memory; a block starting at a, lane 0 =
-/// a masked out of b's side), then the other cells of the half stencil. a's sums stay in
-/// registers and are reduced once; b's are added block by block.
+/// How a pass used its lanes, summed over its tiles: the (a, j-block) rows
+/// whose distances were computed, the lanes of the rows that were
+/// evaluated (a row is evaluated when one of its lanes holds a pair within
+/// reach), and those of its lanes that did (self pairs included). Integer
+/// sums, so the same for any thread count.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct LaneUse {
+    /// Rows whose distances were computed.
+    pub tested: u64,
+    /// Lanes evaluated by the pair function.
+    pub evaluated: u64,
+    /// Evaluated lanes within reach (r < max(h_a, h_b)).
+    pub within: u64,
+}
+
+impl LaneUse {
+    /// Adds `o` into `self`.
+    pub fn add(&mut self, o: &LaneUse) {
+        self.tested += o.tested;
+        self.evaluated += o.evaluated;
+        self.within += o.within;
+    }
+
+    /// The fraction of evaluated lanes within reach (0 when none were).
+    pub fn fraction(&self) -> f64 {
+        if self.evaluated == 0 {
+            0.0
+        } else {
+            self.within as f64 / self.evaluated as f64
+        }
+    }
+}
+
+/// One j-block of a tile: up to `LANES` consecutive b of one target
+/// (or of the cell's own run), their bounding box (shifted) and largest h,
+/// and where their side goes.
+#[derive(Debug, Clone, Copy)]
+struct JBlock<T> {
+    start: usize,
+    /// Lanes in use (`1..=LANES`).
+    count: usize,
+    shift: [T; MAX_DIM],
+    lo: [T; MAX_DIM],
+    hi: [T; MAX_DIM],
+    h: T,
+    /// Index of `start` in the sink.
+    offset: usize,
+    own: bool,
+}
+
+/// The i-side of a tile: this many consecutive a of a cell, evaluated
+/// against one j-block (b's fields loaded once, b's sums written back once
+/// for all of them).
+const GROUP: usize = 8;
+
+/// Relative slack of the box test, far above the rounding of the distances
+/// it stands for, so a skipped tile never holds a pair within reach.
+const BOX_SLACK: f64 = 1e-3;
+
+/// The j-block of `count` b from `start`, shifted by `shift`.
+#[inline(always)]
+fn jblock<T: Real, V: Num<Scalar = T>, const D: usize>(
+    geo: Geometry<'_, T, D>,
+    start: usize,
+    count: usize,
+    shift: [T; MAX_DIM],
+    offset: usize,
+    own: bool,
+) -> JBlock<T> {
+    let lanes = V::lane_range(0, count);
+    let inf = V::splat(T::from_f64(f64::INFINITY));
+    let mut lo = [T::splat(Default::default()); MAX_DIM];
+    let mut hi = lo;
+    for k in 0..D {
+        let x = load_lanes::<V>(&geo.pos[k], start);
+        // min x = -max(-x); rounding is monotonic, so min(x) + s is the
+        // minimum of the shifted positions the pairs see.
+        lo[k] = -V::select(lanes, -x, -inf).reduce_max() + shift[k];
+        hi[k] = V::select(lanes, x, -inf).reduce_max() + shift[k];
+    }
+    let h = V::select(lanes, load_lanes::<V>(geo.h, start), -inf).reduce_max();
+    JBlock {
+        start,
+        count,
+        shift,
+        lo,
+        hi,
+        h,
+        offset,
+        own,
+    }
+}
+
+/// Symmetric pass for the particles a of one cell (`run.start..cell_end`)
+/// on tiles: `GROUP` consecutive a against one j-block. The cell's own
+/// pairs a < b run over `run` (the cell, possibly continued by a neighbour
+/// that follows it in memory and in Morton order), cut into j-blocks from
+/// its start, then the other cells of the half stencil (`targets`). A
+/// tile whose boxes lie beyond reach is skipped without touching its
+/// particles; in the others each a whose lanes hold a pair within reach
+/// is evaluated. a's sums stay in registers over all its tiles and are
+/// reduced once; b's are summed over the group and added once per tile.
+/// Every sum is formed in an order fixed by the cell and its links alone
+/// (not by the chunk, thread or rank that runs it).
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
@@ -382,53 +481,155 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     cell_end: usize,
     base: usize,
     targets: &[Target<T>],
+    blocks: &mut Vec<JBlock<T>>,
+    count: &mut LaneUse,
     own: &mut [&mut [T]],
     halo: &mut [Vec<T>],
 ) {
     let len = <I::Acc<V> as Accum<V>>::LEN;
     let zero = V::splat(Default::default());
-    for a in run.start..cell_end {
-        let pa = inter.load(|f: &[T]| V::splat(f[a]));
-        let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
-        let ha = V::splat(geo.h[a]);
-        let mut acc = <I::Acc<V> as Accum<V>>::zero();
-        let mut b = a;
-        while b < run.end {
-            let count = run.end - b;
-            let lanes = V::lane_range(0, count);
-            if let Some((fb, m)) = block(inter, geo, &pa, &mut acc, xa, ha, [zero; D], b, lanes) {
-                let m = V::and(m, V::lane_range(usize::from(b == a), count));
-                for (k, s) in own.iter_mut().enumerate().take(len) {
-                    add_lanes(
-                        s,
-                        b - base,
-                        b_side::<T, V, _>(&fb, m, k),
-                        I::Acc::<V>::is_max(k),
-                    );
-                }
-            }
+    let tzero = T::splat(Default::default());
+    // The j-blocks: the own run's, then the targets'.
+    blocks.clear();
+    let mut b = run.start;
+    while b < run.end {
+        let count = (run.end - b).min(V::LANES);
+        blocks.push(jblock::<T, V, D>(
+            geo,
+            b,
+            count,
+            [tzero; MAX_DIM],
+            b - base,
+            true,
+        ));
+        b += V::LANES;
+    }
+    let own_blocks = blocks.len();
+    for t in targets {
+        let mut b = t.start;
+        while b < t.end {
+            let count = (t.end - b).min(V::LANES);
+            let offset = t.offset + (b - t.start);
+            blocks.push(jblock::<T, V, D>(geo, b, count, t.shift, offset, t.own));
             b += V::LANES;
         }
-        for t in targets {
-            let shift: [V; D] = std::array::from_fn(|k| V::splat(t.shift[k]));
-            let mut b = t.start;
-            while b < t.end {
-                let lanes = V::lane_range(0, t.end - b);
-                if let Some((fb, m)) = block(inter, geo, &pa, &mut acc, xa, ha, shift, b, lanes) {
-                    let off = t.offset + (b - t.start);
-                    for k in 0..len {
-                        let s: &mut [T] = if t.own { own[k] } else { &mut halo[k] };
-                        add_lanes(s, off, b_side::<T, V, _>(&fb, m, k), I::Acc::<V>::is_max(k));
-                    }
+    }
+    let slack = T::from_f64(1.0 - BOX_SLACK);
+    let mut g0 = run.start;
+    while g0 < cell_end {
+        let gn = (cell_end - g0).min(GROUP);
+        // The group's a, splatted, its box and largest h.
+        let mut pa = [inter.load(|f: &[T]| V::splat(f[g0])); GROUP];
+        let mut xa = [[zero; D]; GROUP];
+        let mut ha = [zero; GROUP];
+        let mut acc = [<I::Acc<V> as Accum<V>>::zero(); GROUP];
+        let mut glo = [T::from_f64(f64::INFINITY); MAX_DIM];
+        let mut ghi = [T::from_f64(f64::NEG_INFINITY); MAX_DIM];
+        let mut gh = tzero;
+        for g in 0..gn {
+            let a = g0 + g;
+            pa[g] = inter.load(|f: &[T]| V::splat(f[a]));
+            for k in 0..D {
+                let x = geo.pos[k][a];
+                xa[g][k] = V::splat(x);
+                glo[k] = glo[k].min(x);
+                ghi[k] = ghi[k].max(x);
+            }
+            ha[g] = V::splat(geo.h[a]);
+            gh = gh.max(geo.h[a]);
+        }
+        for (j, blk) in blocks.iter().enumerate() {
+            let is_own_run = j < own_blocks;
+            // Own run: only blocks holding some b >= the group's first a.
+            if is_own_run && blk.start + blk.count <= g0 {
+                continue;
+            }
+            let mut gap2 = tzero;
+            for k in 0..D {
+                let d = (blk.lo[k] - ghi[k]).max(glo[k] - blk.hi[k]).max(tzero);
+                gap2 += d * d;
+            }
+            let hm = gh.max(blk.h);
+            if gap2 * slack >= hm * hm {
+                continue;
+            }
+            let shift: [V; D] = std::array::from_fn(|k| V::splat(blk.shift[k]));
+            let xb: [V; D] =
+                std::array::from_fn(|k| load_lanes::<V>(&geo.pos[k], blk.start) + shift[k]);
+            let hb = load_lanes::<V>(geo.h, blk.start);
+            let lanes = V::lane_range(0, blk.count);
+            // Which a have a pair within reach here (a's side: b >= a in
+            // the own run, so with its self pair).
+            let mask_of = |g: usize| {
+                let dx: [V; D] = std::array::from_fn(|k| xa[g][k] - xb[k]);
+                let mut r2 = zero;
+                for d in dx {
+                    r2 += d * d;
                 }
-                b += V::LANES;
+                let hm = ha[g].max(hb);
+                let mut m = V::and(r2.lt(hm * hm), lanes);
+                if is_own_run {
+                    m = V::and(
+                        m,
+                        V::lane_range((g0 + g).saturating_sub(blk.start), V::LANES),
+                    );
+                }
+                (m, dx, r2)
+            };
+            let mut hit = 0u32;
+            for g in 0..gn {
+                if V::any(mask_of(g).0) {
+                    hit |= 1 << g;
+                }
+            }
+            count.tested += gn as u64;
+            if hit == 0 {
+                continue;
+            }
+            let pb = inter.load(|f: &[T]| load_lanes::<V>(f, blk.start));
+            let mut bsum = <I::Acc<V> as Accum<V>>::zero();
+            for k in 0..len {
+                bsum.set(k, b_side::<T, V, _>(&bsum, V::lane_range(0, 0), k));
+            }
+            for g in 0..gn {
+                if hit & (1 << g) == 0 {
+                    continue;
+                }
+                // Recomputed rather than kept: cheaper than spilling
+                // GROUP distance vectors.
+                let (m, dx, r2) = mask_of(g);
+                count.evaluated += V::LANES as u64;
+                count.within += V::count(m) as u64;
+                let (fa, fb) = inter.pair(&pa[g], &pb, dx, r2);
+                // b's side without the self pair.
+                let mb = if is_own_run {
+                    V::and(
+                        m,
+                        V::lane_range((g0 + g + 1).saturating_sub(blk.start), V::LANES),
+                    )
+                } else {
+                    m
+                };
+                for k in 0..len {
+                    let v = V::select(m, fa.get(k), zero);
+                    acc[g].set(k, combine::<V, I::Acc<V>>(k, acc[g].get(k), v));
+                    let w = b_side::<T, V, _>(&fb, mb, k);
+                    bsum.set(k, combine::<V, I::Acc<V>>(k, bsum.get(k), w));
+                }
+            }
+            for k in 0..len {
+                let s: &mut [T] = if blk.own { own[k] } else { &mut halo[k] };
+                add_lanes(s, blk.offset, bsum.get(k), I::Acc::<V>::is_max(k));
             }
         }
-        let sums: I::Acc<T> = reduce::<T, V, _, _>(&acc);
-        for (k, s) in own.iter_mut().enumerate().take(len) {
-            let o = &mut s[a - base];
-            *o = combine::<T, I::Acc<T>>(k, *o, sums.get(k));
+        for (g, acc) in acc.iter().enumerate().take(gn) {
+            let sums: I::Acc<T> = reduce::<T, V, _, _>(acc);
+            for (k, s) in own.iter_mut().enumerate().take(len) {
+                let o = &mut s[g0 + g - base];
+                *o = combine::<T, I::Acc<T>>(k, *o, sums.get(k));
+            }
         }
+        g0 += gn;
     }
 }
 
@@ -440,6 +641,7 @@ fn gather_lanes<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
     inter: &I,
     segments: &[Target<T>],
     a: usize,
+    count: &mut LaneUse,
 ) -> I::Acc<T> {
     let pa = inter.load(|f: &[T]| V::splat(f[a]));
     let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
@@ -450,7 +652,11 @@ fn gather_lanes<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
         let mut b = t.start;
         while b < t.end {
             let lanes = V::lane_range(0, t.end - b);
-            block(inter, geo, &pa, &mut acc, xa, ha, shift, b, lanes);
+            count.tested += 1;
+            if let Some((_, m)) = block(inter, geo, &pa, &mut acc, xa, ha, shift, b, lanes) {
+                count.evaluated += V::LANES as u64;
+                count.within += V::count(m) as u64;
+            }
             b += V::LANES;
         }
     }
@@ -605,6 +811,10 @@ struct ChunkScratch<T> {
     halo: Vec<Vec<T>>,
     /// The targets of the cell being visited.
     targets: Vec<Target<T>>,
+    /// Their j-blocks (and the cell's own).
+    blocks: Vec<JBlock<T>>,
+    /// The chunk's lane use in the current pass.
+    count: LaneUse,
 }
 
 /// The lane engine with its schedule and scratch buffers (reused between
@@ -621,8 +831,11 @@ pub struct Engine<T> {
     /// Per chunk (at least as many as the schedule has).
     chunks: Vec<ChunkScratch<T>>,
     gather_buf: Vec<T>,
-    /// Per piece of a gather, the segments of its current cell.
-    segments: Vec<Vec<Target<T>>>,
+    /// Per piece of a gather, the segments of its current cell and the
+    /// piece's lane use.
+    segments: Vec<(Vec<Target<T>>, LaneUse)>,
+    /// Lane use of the lane passes since the caller last reset it.
+    pub lane_use: LaneUse,
 }
 
 impl<T: Real> Engine<T> {
@@ -633,6 +846,7 @@ impl<T: Real> Engine<T> {
             chunks: Vec::new(),
             gather_buf: Vec::new(),
             segments: Vec::new(),
+            lane_use: LaneUse::default(),
         }
     }
 
@@ -681,6 +895,9 @@ impl<T: Real> Engine<T> {
             let base = sched.chunk_range[x].0 as usize;
             let (c0, c1) = sched.chunk_cells[x];
             let targets = &mut scratch.targets;
+            let blocks = &mut scratch.blocks;
+            let count = &mut scratch.count;
+            *count = LaneUse::default();
             for p in c0 as usize..c1 as usize {
                 let cell = grid.occupied[p] as usize;
                 link_targets(grid, None, grid.half(p), targets);
@@ -719,6 +936,8 @@ impl<T: Real> Engine<T> {
                     range.end,
                     base,
                     targets,
+                    blocks,
+                    count,
                     own,
                     hb,
                 );
@@ -733,6 +952,9 @@ impl<T: Real> Engine<T> {
             &mut self.chunks[..chunks],
             &phase1,
         );
+        for c in &self.chunks[..chunks] {
+            self.lane_use.add(&c.count);
+        }
         let scratch = &self.chunks;
         let phase2 = |y: usize, own: &mut [&mut [T]], _: &mut ()| {
             let base = sched.chunk_range[y].0 as usize;
@@ -785,9 +1007,11 @@ impl<T: Real> Engine<T> {
             .min(8 * rayon::current_num_threads())
             .max(1);
         if self.segments.len() < pieces {
-            self.segments.resize_with(pieces, Vec::new);
+            self.segments.resize_with(pieces, Default::default);
         }
-        let piece = |list: &[u32], buf: &mut [T], segments: &mut Vec<Target<T>>| {
+        let piece = |list: &[u32], buf: &mut [T], scratch: &mut (Vec<Target<T>>, LaneUse)| {
+            let (segments, count) = scratch;
+            *count = LaneUse::default();
             let mut cell = usize::MAX;
             for (&a, s) in list.iter().zip(buf.chunks_mut(len)) {
                 let c = grid.cell_of[a as usize] as usize;
@@ -797,7 +1021,7 @@ impl<T: Real> Engine<T> {
                     merge_targets(grid, segments);
                     cell = c;
                 }
-                let acc = gather_lanes::<T, V, D, I>(geo, inter, segments, a as usize);
+                let acc = gather_lanes::<T, V, D, I>(geo, inter, segments, a as usize, count);
                 for (k, x) in s.iter_mut().enumerate() {
                     *x = acc.get(k);
                 }
@@ -810,6 +1034,9 @@ impl<T: Real> Engine<T> {
             &mut self.segments[..pieces],
             &piece,
         );
+        for (_, c) in &self.segments[..pieces] {
+            self.lane_use.add(c);
+        }
         for (j, &a) in list.iter().enumerate() {
             for (k, o) in out.iter_mut().enumerate().take(len) {
                 o[a as usize] = self.gather_buf[j * len + k];

@@ -97,6 +97,10 @@ macro_rules! lanes_num {
                 m.any()
             }
             #[inline(always)]
+            fn count(m: $v) -> usize {
+                m.to_bitmask().count_ones() as usize
+            }
+            #[inline(always)]
             fn rsqrt(self) -> Self {
                 FastRsqrt::fast_rsqrt(self)
             }

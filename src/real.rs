@@ -61,6 +61,8 @@ pub trait Num:
     fn lane_range(lo: usize, hi: usize) -> Self::Mask;
     /// Whether any lane of `m` is set (lets the engine skip empty blocks).
     fn any(m: Self::Mask) -> bool;
+    /// How many lanes of `m` are set (the engine's lane-use count).
+    fn count(m: Self::Mask) -> usize;
     /// 1 / sqrt(self): exact on scalars and f64 lanes; on f32 lanes the
     /// hardware estimate refined by one Newton step (relative error ~1e-7,
     /// one multiply chain instead of a square root and a division).
@@ -175,6 +177,10 @@ macro_rules! scalar_num {
             #[inline(always)]
             fn any(m: bool) -> bool {
                 m
+            }
+            #[inline(always)]
+            fn count(m: bool) -> usize {
+                usize::from(m)
             }
         }
 

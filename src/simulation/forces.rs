@@ -22,12 +22,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// is the step the time-dependent viscosity advances alpha by.
     pub(super) fn calc_forces(&mut self, dt: f64) -> Result<()> {
         self.stats = StepStats::default();
+        self.engine.lane_use = Default::default();
         let start = Instant::now();
         match self.config.density {
             DensityMethod::Summation => self.summation_density()?,
             DensityMethod::Continuity => self.continuity_h()?,
         }
         self.stats.time_density = start.elapsed().as_secs_f64() - self.stats.time_neighbours;
+        self.stats.lanes_density = std::mem::take(&mut self.engine.lane_use);
         let start = Instant::now();
         let p = &mut self.particles;
         let eos = self.config.eos;
@@ -161,6 +163,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         debug_assert_eq!(<ForceSums<T, D> as Accum<T>>::LEN, D + 3);
         self.stats.time_force = start.elapsed().as_secs_f64();
+        self.stats.lanes_force = std::mem::take(&mut self.engine.lane_use);
         Ok(())
     }
 

@@ -87,6 +87,11 @@ pub struct StepStats {
     /// With bins: the number of distinct step lengths in use after the step
     /// (1 with a global step).
     pub bins: usize,
+    /// Lane use of the density passes (and the h iteration's) on the lane
+    /// engine (zero on the scalar path).
+    pub lanes_density: crate::engine::LaneUse,
+    /// Lane use of the force pass on the lane engine.
+    pub lanes_force: crate::engine::LaneUse,
 }
 
 /// A running SPH simulation.

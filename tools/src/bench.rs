@@ -235,8 +235,9 @@ struct Plan {
 }
 
 /// One step's record: grid, density, force and wall seconds, h
-/// iterations, mean neighbours, particles updated.
-type Sample = [f64; 7];
+/// iterations, mean neighbours, particles updated; the density passes'
+/// lanes within reach and evaluated, the force pass's.
+type Sample = [f64; 11];
 
 fn sample<T: Real, const D: usize>(sim: &Simulation<T, D>, wall: f64) -> Sample {
     let st = &sim.stats;
@@ -248,6 +249,10 @@ fn sample<T: Real, const D: usize>(sim: &Simulation<T, D>, wall: f64) -> Sample 
         st.h_iterations as f64,
         st.mean_neighbours,
         st.active as f64,
+        st.lanes_density.within as f64,
+        st.lanes_density.evaluated as f64,
+        st.lanes_force.within as f64,
+        st.lanes_force.evaluated as f64,
     ]
 }
 
@@ -267,6 +272,9 @@ struct Figures {
     /// Seconds: the whole job's stepping loop, or the measured steps.
     wall: f64,
     peak_bytes: usize,
+    /// Fractions of the evaluated lanes within reach: density passes, force
+    /// pass (None on the scalar path).
+    lanes: Option<(f64, f64)>,
 }
 
 impl Figures {
@@ -284,6 +292,8 @@ impl Figures {
             steps: samples.len(),
             wall: sum(3),
             peak_bytes: 0,
+            lanes: (sum(8) + sum(10) > 0.0)
+                .then(|| (sum(7) / sum(8).max(1.0), sum(9) / sum(10).max(1.0))),
         }
     }
 }
@@ -440,11 +450,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     writeln!(out)?;
     writeln!(
         out,
-        "| problem | N | neighbours | pair eff. | engine | threads | grid ns | density ns | \
-         force ns | step ns | M updates/s | vs scalar | vs 1 thread | h iter./step | steps | \
-         wall s | peak B/particle |"
+        "| problem | N | neighbours | pair eff. | lanes in reach | engine | threads | grid ns | \
+         density ns | force ns | step ns | M updates/s | vs scalar | vs 1 thread | h iter./step | \
+         steps | wall s | peak B/particle |"
     )?;
-    writeln!(out, "|{}", "---|".repeat(17))?;
+    writeln!(out, "|{}", "---|".repeat(18))?;
     emit(&out);
     for problem in &problems {
         let m = match problem.job {
@@ -472,7 +482,10 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
          the stepping loop of the job (the scalar row: its first quarter); the others the \
          measured steps. neighbours: median over the steps of the mean count inside the \
          support (self included). pair eff.: fraction of the cell stencil's candidate pairs \
-         within support, in the SIMD 1-thread simulation after its last step. peak B/particle: heap \
+         within support, in the SIMD 1-thread simulation after its last step. lanes in reach: \
+         of the lanes the pair function evaluated on the lane engine, the fraction holding a \
+         pair within reach, density passes / force pass, over the measured steps (the run \
+         summary's \"lanes in reach\"). peak B/particle: heap \
          bytes (counting allocator) during set-up and warm-up (Sedov: set-up and run).\n",
     );
     if let Some(hwm) = vm_hwm() {
@@ -777,11 +790,13 @@ fn main_rows(m: &Measured) -> String {
         let ns = |t: f64| significant(t / f.active * 1e9);
         let _ = writeln!(
             s,
-            "| {} | {} | {:.1} | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.0} |",
+            "| {} | {} | {:.1} | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.0} |",
             r.label,
             m.n,
             f.neighbours,
             m.pairs.efficiency(),
+            f.lanes
+                .map_or("-".to_string(), |(d, f)| format!("{d:.2} / {f:.2}")),
             if r.setting.simd { "simd" } else { "scalar" },
             r.setting.threads,
             ns(f.grid),

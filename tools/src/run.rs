@@ -1102,6 +1102,8 @@ fn drive<T: Real, const D: usize>(
     };
     // Seconds per phase, summed over the steps of this run.
     let mut phases = [0.0f64; 4];
+    // Lane use of the density and force passes, summed over the steps.
+    let mut lanes = [simd_sph::engine::LaneUse::default(); 2];
     let mut result = Ok(());
     while sim.time < t_end * (1.0 - 1e-12) && sim.steps < plan.max_steps {
         match ranks.agree_lib(sim.step_to(t_end)) {
@@ -1109,6 +1111,8 @@ fn drive<T: Real, const D: usize>(
                 last = Some(d);
                 let st = &sim.stats;
                 max_bins = max_bins.max(st.bins);
+                lanes[0].add(&st.lanes_density);
+                lanes[1].add(&st.lanes_force);
                 for (acc, t) in phases.iter_mut().zip([
                     st.time_neighbours,
                     st.time_density,
@@ -1226,6 +1230,33 @@ fn drive<T: Real, const D: usize>(
             bytes as f64 / owned.max(1) as f64,
         )
     });
+    // Every rank's lanes (collective).
+    if ranks.distributed() {
+        let c = ranks.comm();
+        let [a, b, c_, d, e, f] = simd_sph::comm::sum_u64(
+            &*c,
+            [
+                lanes[0].tested,
+                lanes[0].evaluated,
+                lanes[0].within,
+                lanes[1].tested,
+                lanes[1].evaluated,
+                lanes[1].within,
+            ],
+        );
+        lanes = [
+            simd_sph::engine::LaneUse {
+                tested: a,
+                evaluated: b,
+                within: c_,
+            },
+            simd_sph::engine::LaneUse {
+                tested: d,
+                evaluated: e,
+                within: f,
+            },
+        ];
+    }
     // The summary: rank 0's, of the whole simulation.
     let Some(sim) = whole.as_deref() else {
         return Ok(());
@@ -1309,6 +1340,13 @@ fn drive<T: Real, const D: usize>(
             per(phases[1]),
             per(phases[2]),
             per(phases[3])
+        ));
+    }
+    if lanes[0].evaluated + lanes[1].evaluated > 0 {
+        summary.push(format!(
+            "  lanes in reach     density {:.1}%, force {:.1}% (of the lanes the pair function evaluated)",
+            100.0 * lanes[0].fraction(),
+            100.0 * lanes[1].fraction()
         ));
     }
     if let Some(e) = &plan.exact {
