@@ -283,42 +283,6 @@ fn combine<V: Num, A: Accum<V>>(k: usize, x: V, y: V) -> V {
     }
 }
 
-/// One block: particle a against the b at `b..b + LANES` (shifted by
-/// `shift`), lanes restricted to `lanes`. Adds a's side into `acc` and
-/// returns b's side with its mask, or `None` when no lane is within reach.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn block<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
-    inter: &I,
-    geo: Geometry<'_, T, D>,
-    pa: &I::P<V>,
-    acc: &mut I::Acc<V>,
-    xa: [V; D],
-    ha: V,
-    shift: [V; D],
-    b: usize,
-    lanes: V::Mask,
-) -> Option<(I::Acc<V>, V::Mask)> {
-    let zero = V::splat(Default::default());
-    let dx: [V; D] = std::array::from_fn(|k| xa[k] - (load_lanes::<V>(&geo.pos[k], b) + shift[k]));
-    let mut r2 = zero;
-    for d in dx {
-        r2 += d * d;
-    }
-    let hm = ha.max(load_lanes::<V>(geo.h, b));
-    let m = V::and(r2.lt(hm * hm), lanes);
-    if !V::any(m) {
-        return None;
-    }
-    let pb = inter.load(|f: &[T]| load_lanes::<V>(f, b));
-    let (fa, fb) = inter.pair(pa, &pb, dx, r2);
-    for k in 0..<I::Acc<V> as Accum<V>>::LEN {
-        let v = V::select(m, fa.get(k), zero);
-        acc.set(k, combine::<V, I::Acc<V>>(k, acc.get(k), v));
-    }
-    Some((fb, m))
-}
-
 /// The reduced a-side sums: lane sums, or lane maxima for `is_max` slots.
 #[inline(always)]
 fn reduce<T: Real, V: Num<Scalar = T>, A: Accum<V>, S: Accum<T>>(acc: &A) -> S {
@@ -633,34 +597,119 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     }
 }
 
-/// Gather sum of one particle on lanes over the neighbour segments of its
-/// cell (see [`merge_targets`]), a's side only.
+/// Gather sums of a group of particles of one cell (at most `GROUP`, any
+/// of its particles) on tiles over the j-blocks of its neighbour segments
+/// (see [`merge_targets`]), a's side only, written to `out` (a row of
+/// `Acc::LEN` per particle). Each a's sum runs over the same j-blocks in
+/// the same order whichever group it is in, so the result does not depend
+/// on how the list is cut.
 #[inline(never)]
-fn gather_lanes<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
+fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
     geo: Geometry<'_, T, D>,
     inter: &I,
-    segments: &[Target<T>],
-    a: usize,
+    blocks: &[JBlock<T>],
+    group: &[u32],
+    out: &mut [T],
     count: &mut LaneUse,
-) -> I::Acc<T> {
-    let pa = inter.load(|f: &[T]| V::splat(f[a]));
-    let xa: [V; D] = std::array::from_fn(|k| V::splat(geo.pos[k][a]));
-    let ha = V::splat(geo.h[a]);
-    let mut acc = <I::Acc<V> as Accum<V>>::zero();
+) {
+    let len = <I::Acc<V> as Accum<V>>::LEN;
+    let zero = V::splat(Default::default());
+    let tzero = T::splat(Default::default());
+    let gn = group.len();
+    debug_assert!(gn <= GROUP && out.len() == gn * len);
+    let a0 = group[0] as usize;
+    let mut pa = [inter.load(|f: &[T]| V::splat(f[a0])); GROUP];
+    let mut xa = [[zero; D]; GROUP];
+    let mut ha = [zero; GROUP];
+    let mut acc = [<I::Acc<V> as Accum<V>>::zero(); GROUP];
+    let mut glo = [T::from_f64(f64::INFINITY); MAX_DIM];
+    let mut ghi = [T::from_f64(f64::NEG_INFINITY); MAX_DIM];
+    let mut gh = tzero;
+    for (g, &a) in group.iter().enumerate() {
+        let a = a as usize;
+        pa[g] = inter.load(|f: &[T]| V::splat(f[a]));
+        for k in 0..D {
+            let x = geo.pos[k][a];
+            xa[g][k] = V::splat(x);
+            glo[k] = glo[k].min(x);
+            ghi[k] = ghi[k].max(x);
+        }
+        ha[g] = V::splat(geo.h[a]);
+        gh = gh.max(geo.h[a]);
+    }
+    let slack = T::from_f64(1.0 - BOX_SLACK);
+    for blk in blocks {
+        let mut gap2 = tzero;
+        for k in 0..D {
+            let d = (blk.lo[k] - ghi[k]).max(glo[k] - blk.hi[k]).max(tzero);
+            gap2 += d * d;
+        }
+        let hm = gh.max(blk.h);
+        if gap2 * slack >= hm * hm {
+            continue;
+        }
+        let xb: [V; D] = std::array::from_fn(|k| {
+            load_lanes::<V>(&geo.pos[k], blk.start) + V::splat(blk.shift[k])
+        });
+        let hb = load_lanes::<V>(geo.h, blk.start);
+        let lanes = V::lane_range(0, blk.count);
+        let mask_of = |g: usize| {
+            let dx: [V; D] = std::array::from_fn(|k| xa[g][k] - xb[k]);
+            let mut r2 = zero;
+            for d in dx {
+                r2 += d * d;
+            }
+            let hm = ha[g].max(hb);
+            (V::and(r2.lt(hm * hm), lanes), dx, r2)
+        };
+        let mut hit = 0u32;
+        for g in 0..gn {
+            if V::any(mask_of(g).0) {
+                hit |= 1 << g;
+            }
+        }
+        count.tested += gn as u64;
+        if hit == 0 {
+            continue;
+        }
+        let pb = inter.load(|f: &[T]| load_lanes::<V>(f, blk.start));
+        for g in 0..gn {
+            if hit & (1 << g) == 0 {
+                continue;
+            }
+            let (m, dx, r2) = mask_of(g);
+            count.evaluated += V::LANES as u64;
+            count.within += V::count(m) as u64;
+            let fa = inter.pair(&pa[g], &pb, dx, r2).0;
+            for k in 0..len {
+                let v = V::select(m, fa.get(k), zero);
+                acc[g].set(k, combine::<V, I::Acc<V>>(k, acc[g].get(k), v));
+            }
+        }
+    }
+    for (g, row) in out.chunks_mut(len).enumerate() {
+        let sums: I::Acc<T> = reduce::<T, V, _, _>(&acc[g]);
+        for (k, x) in row.iter_mut().enumerate() {
+            *x = sums.get(k);
+        }
+    }
+}
+
+/// The j-blocks of `segments` (offsets unused: a gather writes no b side).
+fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
+    geo: Geometry<'_, T, D>,
+    segments: &[Target<T>],
+    blocks: &mut Vec<JBlock<T>>,
+) {
+    blocks.clear();
     for t in segments {
-        let shift: [V; D] = std::array::from_fn(|k| V::splat(t.shift[k]));
         let mut b = t.start;
         while b < t.end {
-            let lanes = V::lane_range(0, t.end - b);
-            count.tested += 1;
-            if let Some((_, m)) = block(inter, geo, &pa, &mut acc, xa, ha, shift, b, lanes) {
-                count.evaluated += V::LANES as u64;
-                count.within += V::count(m) as u64;
-            }
+            let count = (t.end - b).min(V::LANES);
+            blocks.push(jblock::<T, V, D>(geo, b, count, t.shift, 0, true));
             b += V::LANES;
         }
     }
-    reduce::<T, V, _, _>(&acc)
 }
 
 /// Sorts the targets by particle index and joins those that continue each
@@ -817,6 +866,17 @@ struct ChunkScratch<T> {
     count: LaneUse,
 }
 
+/// What one piece of a gather keeps between passes.
+#[derive(Debug, Default)]
+struct GatherScratch<T> {
+    /// The neighbour segments of the cell being visited.
+    segments: Vec<Target<T>>,
+    /// Their j-blocks.
+    blocks: Vec<JBlock<T>>,
+    /// The piece's lane use in the current pass.
+    count: LaneUse,
+}
+
 /// The lane engine with its schedule and scratch buffers (reused between
 /// passes, so a step allocates nothing once the buffers have grown).
 ///
@@ -831,9 +891,8 @@ pub struct Engine<T> {
     /// Per chunk (at least as many as the schedule has).
     chunks: Vec<ChunkScratch<T>>,
     gather_buf: Vec<T>,
-    /// Per piece of a gather, the segments of its current cell and the
-    /// piece's lane use.
-    segments: Vec<(Vec<Target<T>>, LaneUse)>,
+    /// Per piece of a gather.
+    segments: Vec<GatherScratch<T>>,
     /// Lane use of the lane passes since the caller last reset it.
     pub lane_use: LaneUse,
 }
@@ -1009,22 +1068,41 @@ impl<T: Real> Engine<T> {
         if self.segments.len() < pieces {
             self.segments.resize_with(pieces, Default::default);
         }
-        let piece = |list: &[u32], buf: &mut [T], scratch: &mut (Vec<Target<T>>, LaneUse)| {
-            let (segments, count) = scratch;
+        let piece = |list: &[u32], buf: &mut [T], scratch: &mut GatherScratch<T>| {
+            let GatherScratch {
+                segments,
+                blocks,
+                count,
+            } = scratch;
             *count = LaneUse::default();
             let mut cell = usize::MAX;
-            for (&a, s) in list.iter().zip(buf.chunks_mut(len)) {
-                let c = grid.cell_of[a as usize] as usize;
+            let mut i = 0;
+            while i < list.len() {
+                let c = grid.cell_of[list[i] as usize] as usize;
                 if c != cell {
                     let p = grid.occupied_pos[c] as usize;
                     link_targets(grid, Some(c), grid.full(p), segments);
                     merge_targets(grid, segments);
+                    segment_blocks::<T, V, D>(geo, segments, blocks);
                     cell = c;
                 }
-                let acc = gather_lanes::<T, V, D, I>(geo, inter, segments, a as usize, count);
-                for (k, x) in s.iter_mut().enumerate() {
-                    *x = acc.get(k);
+                // The next entries of the same cell, GROUP at most.
+                let mut j = i + 1;
+                while j < list.len()
+                    && j - i < GROUP
+                    && grid.cell_of[list[j] as usize] as usize == c
+                {
+                    j += 1;
                 }
+                gather_group::<T, V, D, I>(
+                    geo,
+                    inter,
+                    blocks,
+                    &list[i..j],
+                    &mut buf[i * len..j * len],
+                    count,
+                );
+                i = j;
             }
         };
         each_piece(
@@ -1034,8 +1112,8 @@ impl<T: Real> Engine<T> {
             &mut self.segments[..pieces],
             &piece,
         );
-        for (_, c) in &self.segments[..pieces] {
-            self.lane_use.add(c);
+        for c in &self.segments[..pieces] {
+            self.lane_use.add(&c.count);
         }
         for (j, &a) in list.iter().enumerate() {
             for (k, o) in out.iter_mut().enumerate().take(len) {

@@ -217,7 +217,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         // Also no more cells per axis than the Morton key has bits for
         // (cell coordinates beyond them would alias and split cells).
         let max_cells = 2 * n + 64;
-        let max_per_axis = 1usize << morton::CELL_BITS_PER_AXIS[D - 1].min(usize::BITS - 1);
+        let max_per_axis = 1usize << morton::BITS_PER_AXIS[D - 1].min(usize::BITS - 1);
         let dims = loop {
             let mut dims = [1usize; D];
             let mut total = 1usize;
@@ -347,26 +347,6 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                 .floor();
             c.clamp(0.0, (self.dims[a] - 1) as f64) as u32
         })
-    }
-
-    /// Cell coordinates of a position (as [`CellGrid::coords_of`]) and its
-    /// sub-cell inside that cell (`morton::SUB_BITS` bits per axis).
-    #[inline]
-    pub fn coords_and_sub_of(&self, x: [T; D]) -> ([u32; D], [u32; D]) {
-        let parts = 1u32 << morton::SUB_BITS[D - 1];
-        let mut cell = [0u32; D];
-        let mut sub = [0u32; D];
-        for a in 0..D {
-            let t = ((x[a] - self.origin[a]) * self.inv_cell_size[a]).to_f64();
-            let c = t.floor().clamp(0.0, (self.dims[a] - 1) as f64);
-            cell[a] = c as u32;
-            // Clamped too: a position past an open edge (or rounded onto
-            // the upper periodic edge) sits in the last sub-cell.
-            sub[a] = ((t - c) * parts as f64)
-                .floor()
-                .clamp(0.0, (parts - 1) as f64) as u32;
-        }
-        (cell, sub)
     }
 
     /// Linear index of integer cell coordinates.
@@ -662,8 +642,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             .into_par_iter()
             .with_min_len(4096)
             .map(|i| {
-                let (c, sub) = grid.coords_and_sub_of(std::array::from_fn(|a| p.pos[a][i]));
-                (morton::sort_key(c, sub), grid.linear(c) as u32)
+                let c = grid.coords_of(std::array::from_fn(|a| p.pos[a][i]));
+                (morton::key(c), grid.linear(c) as u32)
             })
             .unzip_into_vecs(&mut keys, &mut cells);
         self.keys = keys;

@@ -8,26 +8,6 @@
 /// dimensions (the grid never makes more cells per axis than that).
 pub const BITS_PER_AXIS: [u32; 3] = [32, 32, 21];
 
-/// Bits of a cell coordinate the sort key holds per axis (with the
-/// sub-cell's bits below, 64 in all): the grid's limit on cells per axis.
-pub const CELL_BITS_PER_AXIS: [u32; 3] = [32, 29, 19];
-
-/// Bits per axis of a particle's place inside its cell that the sort key
-/// holds below the cell's key, in 1, 2 and 3 dimensions: 8, 64 and 64
-/// sub-cells, a few particles each at the usual neighbour numbers. The
-/// particles of a cell then lie in Morton order too, so a run of `LANES`
-/// consecutive particles is a compact piece of the cell, and a particle
-/// near one side of a neighbouring cell finds fewer such runs within
-/// reach.
-pub const SUB_BITS: [u32; 3] = [3, 3, 2];
-
-/// The sort key of a particle: its cell's key above the key of its
-/// sub-cell (`sub`, coordinates below `1 << SUB_BITS[D - 1]`).
-#[inline]
-pub fn sort_key<const D: usize>(cell: [u32; D], sub: [u32; D]) -> u64 {
-    (key(cell) << (SUB_BITS[D - 1] * D as u32)) | key(sub)
-}
-
 /// Spreads the low 32 bits of `x` so that bit i lands at bit 2i.
 #[inline]
 fn spread2(x: u64) -> u64 {

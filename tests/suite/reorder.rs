@@ -316,51 +316,30 @@ fn reorder_3d() {
     case::<3>(7, 4000, [-0.5; 3], [0.5; 3], [false; 3]);
 }
 
-/// The sort orders by cell and, inside a cell, by sub-cell (both in
-/// Morton order); particles sharing a sub-cell keep their relative order
-/// (the sort is stable on ties), so the result is a pure function of the
-/// input.
+/// Particles sharing one cell keep their relative order (the sort is
+/// stable on ties), so the result is a pure function of the input.
 #[test]
 fn ties_keep_their_order() {
     let n = 300;
     let domain = Domain::<f64, 2>::periodic([0.0; 2], [1.0; 2]).unwrap();
     let mut p = tagged::<2>(8, n, [0.0; 2], [1.0; 2]);
-    // 40 sites, each shared by 7 or 8 particles: ties in every sub-cell
-    // that holds a site.
-    for k in 0..2 {
-        for i in 40..n {
-            p.pos[k][i] = p.pos[k][i % 40];
-        }
-    }
     let mut grid = CellGrid::<f64, 2>::new(1);
     grid.plan(&domain, &p.pos, 0.3).unwrap();
     let before = p.id.clone();
     grid.sort_and_fill(&mut p, &mut Vec::new());
     let rank: std::collections::HashMap<u64, usize> =
         before.iter().enumerate().map(|(i, &id)| (id, i)).collect();
-    let key = |i: usize| {
-        let (c, sub) = grid.coords_and_sub_of([p.pos[0][i], p.pos[1][i]]);
-        simd_sph::morton::sort_key(c, sub)
-    };
-    let mut ties = 0;
     for &c in &grid.occupied {
         let r = grid.range(c as usize);
         for i in r.start + 1..r.end {
-            let (k0, k1) = (key(i - 1), key(i));
-            assert!(k0 <= k1, "cell {c}: sub-cells out of order at {i}");
-            if k0 == k1 {
-                ties += 1;
-                assert!(
-                    rank[&p.id[i - 1]] < rank[&p.id[i]],
-                    "cell {c}: ids {} and {} swapped",
-                    p.id[i - 1],
-                    p.id[i]
-                );
-            }
+            assert!(
+                rank[&p.id[i - 1]] < rank[&p.id[i]],
+                "cell {c}: ids {} and {} swapped",
+                p.id[i - 1],
+                p.id[i]
+            );
         }
     }
-    // At least the 260 particles beyond the 40 sites tie with another.
-    assert!(ties >= n - 40, "{ties} ties");
 }
 
 /// The library's own field list (which `permute` walks) has as many fields
