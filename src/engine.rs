@@ -853,15 +853,94 @@ fn each_piece<T: Send, S: Send>(
 /// Gather list entries per piece at least (a piece pays for a task).
 const GATHER_MIN_PIECE: usize = 64;
 
+/// One cell of a chunk as the symmetric pass visits it.
+#[derive(Debug, Clone, Copy)]
+struct CellVisit {
+    /// The cell's particles `start..end`.
+    start: u32,
+    end: u32,
+    /// The end of the cell's own run of pairs a < b (past `end` when the
+    /// run continues into the cell that follows it in memory and in Morton
+    /// order).
+    run_end: u32,
+    /// Its targets, a range of the chunk's `targets`.
+    targets: (u32, u32),
+}
+
+/// The cells of chunk `x` with their runs and targets (the sinks of their b
+/// side: the chunk's own output or its halo buffer), into `scratch`.
+fn plan_chunk<T: Real, const D: usize>(
+    grid: &CellGrid<T, D>,
+    sched: &Schedule,
+    x: usize,
+    scratch: &mut ChunkScratch<T>,
+) {
+    let halo = &sched.halo[x];
+    let base = sched.chunk_range[x].0 as usize;
+    let (c0, c1) = sched.chunk_cells[x];
+    let zero_shift = [T::splat(Default::default()); MAX_DIM];
+    scratch.cells.clear();
+    scratch.targets.clear();
+    let one = &mut scratch.blocks_targets;
+    for p in c0 as usize..c1 as usize {
+        let cell = grid.occupied[p] as usize;
+        link_targets(grid, None, grid.half(p), one);
+        for t in one.iter_mut() {
+            let nb = grid.cell_of[t.start] as usize;
+            if sched.chunk_of_cell[nb] == x as u32 {
+                t.offset = t.start - base;
+            } else {
+                let key = crate::schedule::cell_key(grid, nb as u32);
+                let i = halo
+                    .cells
+                    .binary_search_by_key(&key, |&c| crate::schedule::cell_key(grid, c))
+                    .unwrap();
+                (t.own, t.offset) = (false, halo.offset[i] as usize);
+            }
+        }
+        merge_targets(grid, one);
+        // The cell's own pairs a < b continue into a target that follows
+        // it in memory and in Morton order, unshifted and in the own
+        // output.
+        let range = grid.range(cell);
+        let mut run_end = range.end;
+        if let Some(i) = one.iter().position(|t| {
+            t.start == range.end
+                && t.own
+                && t.shift == zero_shift
+                && follows(grid, range.end - 1, t.start)
+        }) {
+            run_end = one.remove(i).end;
+        }
+        let t0 = scratch.targets.len() as u32;
+        scratch.targets.extend_from_slice(one);
+        scratch.cells.push(CellVisit {
+            start: range.start as u32,
+            end: range.end as u32,
+            run_end: run_end as u32,
+            targets: (t0, scratch.targets.len() as u32),
+        });
+    }
+}
+
 /// What one chunk of the symmetric pass keeps between passes.
 #[derive(Debug, Default)]
 struct ChunkScratch<T> {
     /// b's side for the halo cells, one buffer per slot.
     halo: Vec<Vec<T>>,
-    /// The targets of the cell being visited.
+    /// The chunk's cells in visiting order, with their own runs and targets:
+    /// made once per plan of the schedule (a new grid or new links) and
+    /// walked by every symmetric pass until the next (the density pass, its
+    /// re-passes, the force pass).
+    cells: Vec<CellVisit>,
+    /// The targets of every cell of `cells`, one after the other.
     targets: Vec<Target<T>>,
-    /// Their j-blocks (and the cell's own).
+    /// The schedule plan `cells` and `targets` were made for.
+    planned_for: Option<(u64, usize)>,
+    /// The j-blocks of the cell being visited (and of its own run).
     blocks: Vec<JBlock<T>>,
+    /// Scratch of `plan_chunk`: one cell's targets.
+    blocks_targets: Vec<Target<T>>,
     /// The chunk's lane use in the current pass.
     count: LaneUse,
 }
@@ -938,6 +1017,11 @@ impl<T: Real> Engine<T> {
             self.chunks.resize_with(chunks, Default::default);
         }
         let phase1 = |x: usize, own: &mut [&mut [T]], scratch: &mut ChunkScratch<T>| {
+            let planned = sched.planned_for();
+            if scratch.planned_for != Some(planned) {
+                plan_chunk(grid, sched, x, scratch);
+                scratch.planned_for = Some(planned);
+            }
             let halo = &sched.halo[x];
             let halo_len = *halo.offset.last().unwrap_or(&0) as usize;
             if scratch.halo.len() < len {
@@ -952,49 +1036,22 @@ impl<T: Real> Engine<T> {
                 s.fill(zero);
             }
             let base = sched.chunk_range[x].0 as usize;
-            let (c0, c1) = sched.chunk_cells[x];
-            let targets = &mut scratch.targets;
-            let blocks = &mut scratch.blocks;
-            let count = &mut scratch.count;
+            let ChunkScratch {
+                cells,
+                targets,
+                blocks,
+                count,
+                ..
+            } = scratch;
             *count = LaneUse::default();
-            for p in c0 as usize..c1 as usize {
-                let cell = grid.occupied[p] as usize;
-                link_targets(grid, None, grid.half(p), targets);
-                for t in targets.iter_mut() {
-                    let nb = grid.cell_of[t.start] as usize;
-                    if sched.chunk_of_cell[nb] == x as u32 {
-                        t.offset = t.start - base;
-                    } else {
-                        let key = crate::schedule::cell_key(grid, nb as u32);
-                        let i = halo
-                            .cells
-                            .binary_search_by_key(&key, |&c| crate::schedule::cell_key(grid, c))
-                            .unwrap();
-                        (t.own, t.offset) = (false, halo.offset[i] as usize);
-                    }
-                }
-                merge_targets(grid, targets);
-                // The cell's own pairs a < b continue into a target that
-                // follows it in memory and in Morton order, unshifted and
-                // in the own output.
-                let range = grid.range(cell);
-                let mut self_end = range.end;
-                let zero_shift = [zero; MAX_DIM];
-                if let Some(i) = targets.iter().position(|t| {
-                    t.start == range.end
-                        && t.own
-                        && t.shift == zero_shift
-                        && follows(grid, range.end - 1, t.start)
-                }) {
-                    self_end = targets.remove(i).end;
-                }
+            for c in cells.iter() {
                 symmetric_cell::<T, V, D, I>(
                     inter,
                     geo,
-                    range.start..self_end,
-                    range.end,
+                    c.start as usize..c.run_end as usize,
+                    c.end as usize,
                     base,
-                    targets,
+                    &targets[c.targets.0 as usize..c.targets.1 as usize],
                     blocks,
                     count,
                     own,

@@ -274,6 +274,8 @@ impl<T: Real, const D: usize, K: Kernel> Interaction<T, D> for Force<'_, T, D, K
             v_dot_dx = dv[k].mul_add(dx[k], v_dot_dx);
         }
         let rho_ab = c::<V>(0.5) * (a.rho + b.rho);
+        // One division for the three terms that divide by rho_ab.
+        let rho_ab_inv = c::<V>(1.0) / rho_ab;
         let approaching = v_dot_dx.lt(zero);
         let pi_ab = if self.scheme.signal_velocity {
             // Monaghan (1997): Pi = -s/2 v_sig w / rho, w = min(0, v.r/|r|).
@@ -283,7 +285,7 @@ impl<T: Real, const D: usize, K: Kernel> Interaction<T, D> for Force<'_, T, D, K
                 Some(_) => c::<V>(0.5) * (a.strength + b.strength),
                 None => self.alpha_v::<V>(),
             };
-            -(c::<V>(0.5) * s * v_sig * w) / rho_ab
+            -(c::<V>(0.5) * s * v_sig * w) * rho_ab_inv
         } else {
             // Monaghan (1992): only for approaching pairs.
             let h_ab = c::<V>(0.5) * (a.h + b.h);
@@ -291,7 +293,7 @@ impl<T: Real, const D: usize, K: Kernel> Interaction<T, D> for Force<'_, T, D, K
             let c_ab = c::<V>(0.5) * (a.sound_speed + b.sound_speed);
             let pi = V::select(
                 approaching,
-                (self.beta_v::<V>() * mu - self.alpha_v::<V>() * c_ab) * mu / rho_ab,
+                (self.beta_v::<V>() * mu - self.alpha_v::<V>() * c_ab) * mu * rho_ab_inv,
                 zero,
             );
             match self.scheme.strength {
@@ -334,8 +336,8 @@ impl<T: Real, const D: usize, K: Kernel> Interaction<T, D> for Force<'_, T, D, K
         if let Some((alpha_u, _)) = self.scheme.conduction {
             // Heat flows down the u gradient; b loses what a gains.
             let dp = a.pressure - b.pressure;
-            let v_u = (dp.max(-dp) / rho_ab).sqrt();
-            let k = V::splat(alpha_u) * v_u * (a.u - b.u) / rho_ab * (dw_over_r * r);
+            let v_u = (dp.max(-dp) * rho_ab_inv).sqrt();
+            let k = V::splat(alpha_u) * v_u * (a.u - b.u) * rho_ab_inv * (dw_over_r * r);
             out_a.du_dt = b.mass.mul_add(k, out_a.du_dt);
             out_b.du_dt = -(a.mass * k) + out_b.du_dt;
         }

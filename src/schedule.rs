@@ -83,6 +83,11 @@ impl Schedule {
         }
     }
 
+    /// The grid generation and chunk size of the current plan.
+    pub fn planned_for(&self) -> (u64, usize) {
+        self.planned_for
+    }
+
     /// Plans for `grid` unless the last plan was made for the same links
     /// and chunk size.
     pub fn plan_if_changed<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, n: usize) {

@@ -1343,10 +1343,16 @@ fn drive<T: Real, const D: usize>(
         ));
     }
     if lanes[0].evaluated + lanes[1].evaluated > 0 {
+        let lanes_per_row = <T::Lanes as simd_sph::Num>::LANES as f64;
         summary.push(format!(
-            "  lanes in reach     density {:.1}%, force {:.1}% (of the lanes the pair function evaluated)",
+            "  lanes in reach     density {:.1}%, force {:.1}% (of the lanes the pair function evaluated: {:.1} and {:.1} rows of {} per particle-update, of {:.1} and {:.1} tested)",
             100.0 * lanes[0].fraction(),
-            100.0 * lanes[1].fraction()
+            100.0 * lanes[1].fraction(),
+            lanes[0].evaluated as f64 / lanes_per_row / updates.max(1) as f64,
+            lanes[1].evaluated as f64 / lanes_per_row / updates.max(1) as f64,
+            lanes_per_row,
+            lanes[0].tested as f64 / updates.max(1) as f64,
+            lanes[1].tested as f64 / updates.max(1) as f64,
         ));
     }
     if let Some(e) = &plan.exact {
