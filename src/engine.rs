@@ -10,15 +10,12 @@
 //!
 //! Two implementations of the same passes: the scalar reference
 //! (`symmetric_scalar`, `gather_scalar`: sequential, kept as the oracle) and
-//! the lane [`Engine`], which evaluates a against `V::LANES` contiguous b at
-//! once (V = `Real::Lanes`, or the scalar itself) in parallel over the chunks
-//! of a [`Schedule`], bitwise independent of the number of threads. Both
-//! walk the cell links of the [`CellGrid`].
-//!
-//! Packing the pairs within reach into full lane vectors (AVX-512 gathers of
-//! b's fields, gather-add-scatter of b's sums) was built and measured: it
-//! was never faster than evaluating the contiguous blocks where they lie
-//! (docs/ARCHITECTURE.md has the figures), so the blocks stay contiguous.
+//! the lane [`Engine`], which evaluates tiles (up to 8 particles a of one
+//! cell against a j-block of `V::LANES` contiguous b; V = `Real::Lanes`, or
+//! the scalar itself) in parallel over the chunks of a [`Schedule`],
+//! bitwise independent of the number of threads. Both walk the cell links
+//! of the [`CellGrid`]; docs/ARCHITECTURE.md ("Tiles of contiguous blocks")
+//! has the design and its measurements.
 
 use crate::grid::{CellGrid, Link};
 use crate::lanes::MAX_LANES;
@@ -320,16 +317,25 @@ const MAX_SLOTS: usize = 8;
 
 /// A neighbouring cell of the half stencil and where its b side goes.
 #[derive(Debug, Clone, Copy)]
-struct Target<T> {
-    start: usize,
-    end: usize,
-    /// The periodic shift, zero past the pass's D axes (one type for every
-    /// D, so the engine keeps the targets between passes).
-    shift: [T; MAX_DIM],
+/// Kept for every cell between plans, so it is small: 20 bytes.
+struct Target {
+    start: u32,
+    end: u32,
+    /// The periodic image of the cell (see [`Link`]); its shift is
+    /// [`image_shift`].
+    image: u32,
     /// Index of the cell's first particle in the sink.
-    offset: usize,
+    offset: u32,
     /// The sink: the chunk's own output (true) or its halo buffer.
     own: bool,
+}
+
+/// The shift of periodic image `image`, zero past the pass's D axes.
+#[inline]
+fn image_shift<T: Real, const D: usize>(grid: &CellGrid<T, D>, image: u32) -> [T; MAX_DIM] {
+    let mut shift = [T::splat(Default::default()); MAX_DIM];
+    shift[..D].copy_from_slice(&grid.shift(image));
+    shift
 }
 
 /// How a pass used its lanes, summed over its tiles: the (a, j-block) rows
@@ -439,12 +445,13 @@ fn jblock<T: Real, V: Num<Scalar = T>, const D: usize>(
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
+    grid: &CellGrid<T, D>,
     inter: &I,
     geo: Geometry<'_, T, D>,
     run: std::ops::Range<usize>,
     cell_end: usize,
     base: usize,
-    targets: &[Target<T>],
+    targets: &[Target],
     blocks: &mut Vec<JBlock<T>>,
     count: &mut LaneUse,
     own: &mut [&mut [T]],
@@ -470,11 +477,13 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     }
     let own_blocks = blocks.len();
     for t in targets {
-        let mut b = t.start;
-        while b < t.end {
-            let count = (t.end - b).min(V::LANES);
-            let offset = t.offset + (b - t.start);
-            blocks.push(jblock::<T, V, D>(geo, b, count, t.shift, offset, t.own));
+        let shift = image_shift(grid, t.image);
+        let (start, end) = (t.start as usize, t.end as usize);
+        let mut b = start;
+        while b < end {
+            let count = (end - b).min(V::LANES);
+            let offset = t.offset as usize + (b - start);
+            blocks.push(jblock::<T, V, D>(geo, b, count, shift, offset, t.own));
             b += V::LANES;
         }
     }
@@ -697,16 +706,19 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
 
 /// The j-blocks of `segments` (offsets unused: a gather writes no b side).
 fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
+    grid: &CellGrid<T, D>,
     geo: Geometry<'_, T, D>,
-    segments: &[Target<T>],
+    segments: &[Target],
     blocks: &mut Vec<JBlock<T>>,
 ) {
     blocks.clear();
     for t in segments {
-        let mut b = t.start;
-        while b < t.end {
-            let count = (t.end - b).min(V::LANES);
-            blocks.push(jblock::<T, V, D>(geo, b, count, t.shift, 0, true));
+        let shift = image_shift(grid, t.image);
+        let (start, end) = (t.start as usize, t.end as usize);
+        let mut b = start;
+        while b < end {
+            let count = (end - b).min(V::LANES);
+            blocks.push(jblock::<T, V, D>(geo, b, count, shift, 0, true));
             b += V::LANES;
         }
     }
@@ -722,7 +734,7 @@ fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
 /// them are empty): then the lanes a's sums are formed in are the same
 /// in every window of the global order that holds the two cells, so a
 /// rank of a distributed run forms them as one process does.
-fn merge_targets<T: Real, const D: usize>(grid: &CellGrid<T, D>, targets: &mut Vec<Target<T>>) {
+fn merge_targets<T: Real, const D: usize>(grid: &CellGrid<T, D>, targets: &mut Vec<Target>) {
     targets.sort_unstable_by_key(|t| t.start);
     let mut w = 0;
     for r in 0..targets.len() {
@@ -730,10 +742,10 @@ fn merge_targets<T: Real, const D: usize>(grid: &CellGrid<T, D>, targets: &mut V
         if w > 0 {
             let last = &mut targets[w - 1];
             if last.end == t.start
-                && follows(grid, last.end - 1, t.start)
+                && follows(grid, last.end as usize - 1, t.start as usize)
                 && last.own == t.own
                 && last.offset + (last.end - last.start) == t.offset
-                && last.shift == t.shift
+                && last.image == t.image
             {
                 last.end = t.end;
                 continue;
@@ -759,23 +771,21 @@ fn link_targets<T: Real, const D: usize>(
     grid: &CellGrid<T, D>,
     own: Option<usize>,
     links: &[Link],
-    targets: &mut Vec<Target<T>>,
+    targets: &mut Vec<Target>,
 ) {
     targets.clear();
-    let own = own.map(|c| (c, [T::splat(Default::default()); D]));
-    for (cell, s) in own
+    for (cell, image) in own
+        .map(|c| (c, 0))
         .into_iter()
-        .chain(links.iter().map(|l| (l.cell as usize, grid.shift(l.image))))
+        .chain(links.iter().map(|l| (l.cell as usize, l.image)))
     {
-        let mut shift = [T::splat(Default::default()); MAX_DIM];
-        shift[..D].copy_from_slice(&s);
         let r = grid.range(cell);
         if !r.is_empty() {
             targets.push(Target {
-                start: r.start,
-                end: r.end,
-                shift,
-                offset: r.start,
+                start: r.start as u32,
+                end: r.end as u32,
+                image,
+                offset: r.start as u32,
                 own: true,
             });
         }
@@ -878,7 +888,6 @@ fn plan_chunk<T: Real, const D: usize>(
     let halo = &sched.halo[x];
     let base = sched.chunk_range[x].0 as usize;
     let (c0, c1) = sched.chunk_cells[x];
-    let zero_shift = [T::splat(Default::default()); MAX_DIM];
     scratch.cells.clear();
     scratch.targets.clear();
     let one = &mut scratch.blocks_targets;
@@ -886,16 +895,16 @@ fn plan_chunk<T: Real, const D: usize>(
         let cell = grid.occupied[p] as usize;
         link_targets(grid, None, grid.half(p), one);
         for t in one.iter_mut() {
-            let nb = grid.cell_of[t.start] as usize;
+            let nb = grid.cell_of[t.start as usize] as usize;
             if sched.chunk_of_cell[nb] == x as u32 {
-                t.offset = t.start - base;
+                t.offset = t.start - base as u32;
             } else {
                 let key = crate::schedule::cell_key(grid, nb as u32);
                 let i = halo
                     .cells
                     .binary_search_by_key(&key, |&c| crate::schedule::cell_key(grid, c))
                     .unwrap();
-                (t.own, t.offset) = (false, halo.offset[i] as usize);
+                (t.own, t.offset) = (false, halo.offset[i]);
             }
         }
         merge_targets(grid, one);
@@ -905,12 +914,12 @@ fn plan_chunk<T: Real, const D: usize>(
         let range = grid.range(cell);
         let mut run_end = range.end;
         if let Some(i) = one.iter().position(|t| {
-            t.start == range.end
+            t.start as usize == range.end
                 && t.own
-                && t.shift == zero_shift
-                && follows(grid, range.end - 1, t.start)
+                && t.image == 0
+                && follows(grid, range.end - 1, t.start as usize)
         }) {
-            run_end = one.remove(i).end;
+            run_end = one.remove(i).end as usize;
         }
         let t0 = scratch.targets.len() as u32;
         scratch.targets.extend_from_slice(one);
@@ -934,13 +943,13 @@ struct ChunkScratch<T> {
     /// re-passes, the force pass).
     cells: Vec<CellVisit>,
     /// The targets of every cell of `cells`, one after the other.
-    targets: Vec<Target<T>>,
+    targets: Vec<Target>,
     /// The schedule plan `cells` and `targets` were made for.
     planned_for: Option<(u64, usize)>,
     /// The j-blocks of the cell being visited (and of its own run).
     blocks: Vec<JBlock<T>>,
     /// Scratch of `plan_chunk`: one cell's targets.
-    blocks_targets: Vec<Target<T>>,
+    blocks_targets: Vec<Target>,
     /// The chunk's lane use in the current pass.
     count: LaneUse,
 }
@@ -949,7 +958,7 @@ struct ChunkScratch<T> {
 #[derive(Debug, Default)]
 struct GatherScratch<T> {
     /// The neighbour segments of the cell being visited.
-    segments: Vec<Target<T>>,
+    segments: Vec<Target>,
     /// Their j-blocks.
     blocks: Vec<JBlock<T>>,
     /// The piece's lane use in the current pass.
@@ -1046,6 +1055,7 @@ impl<T: Real> Engine<T> {
             *count = LaneUse::default();
             for c in cells.iter() {
                 symmetric_cell::<T, V, D, I>(
+                    grid,
                     inter,
                     geo,
                     c.start as usize..c.run_end as usize,
@@ -1140,7 +1150,7 @@ impl<T: Real> Engine<T> {
                     let p = grid.occupied_pos[c] as usize;
                     link_targets(grid, Some(c), grid.full(p), segments);
                     merge_targets(grid, segments);
-                    segment_blocks::<T, V, D>(geo, segments, blocks);
+                    segment_blocks::<T, V, D>(grid, geo, segments, blocks);
                     cell = c;
                 }
                 // The next entries of the same cell, GROUP at most.
