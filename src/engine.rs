@@ -431,6 +431,119 @@ fn jblock<T: Real, V: Num<Scalar = T>, const D: usize>(
     }
 }
 
+/// The i side of a tile: up to `GROUP` particles a, splatted, with their
+/// bounding box and largest h, and their sums.
+struct Group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> {
+    len: usize,
+    p: [I::P<V>; GROUP],
+    x: [[V; D]; GROUP],
+    h: [V; GROUP],
+    acc: [I::Acc<V>; GROUP],
+    lo: [T; MAX_DIM],
+    hi: [T; MAX_DIM],
+    h_max: T,
+}
+
+impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T, V, D, I> {
+    /// The group of the particles `members` (at least one, `GROUP` at most).
+    #[inline(always)]
+    fn of(inter: &I, geo: Geometry<'_, T, D>, members: impl Iterator<Item = usize>) -> Self {
+        let zero = V::splat(Default::default());
+        let mut members = members.peekable();
+        let first = *members.peek().expect("a group has a member");
+        let mut g = Group {
+            len: 0,
+            p: [inter.load(|f: &[T]| V::splat(f[first])); GROUP],
+            x: [[zero; D]; GROUP],
+            h: [zero; GROUP],
+            acc: [<I::Acc<V> as Accum<V>>::zero(); GROUP],
+            lo: [T::from_f64(f64::INFINITY); MAX_DIM],
+            hi: [T::from_f64(f64::NEG_INFINITY); MAX_DIM],
+            h_max: T::splat(Default::default()),
+        };
+        for a in members {
+            let i = g.len;
+            g.p[i] = inter.load(|f: &[T]| V::splat(f[a]));
+            for k in 0..D {
+                let x = geo.pos[k][a];
+                g.x[i][k] = V::splat(x);
+                g.lo[k] = g.lo[k].min(x);
+                g.hi[k] = g.hi[k].max(x);
+            }
+            g.h[i] = V::splat(geo.h[a]);
+            g.h_max = g.h_max.max(geo.h[a]);
+            g.len += 1;
+        }
+        debug_assert!(g.len <= GROUP);
+        g
+    }
+
+    /// Whether the boxes of the group and of `blk` lie beyond reach of each
+    /// other (with `BOX_SLACK`): then no pair of the tile is within reach.
+    #[inline(always)]
+    fn beyond(&self, blk: &JBlock<T>) -> bool {
+        let zero = T::splat(Default::default());
+        let mut gap2 = zero;
+        for k in 0..D {
+            let d = (blk.lo[k] - self.hi[k])
+                .max(self.lo[k] - blk.hi[k])
+                .max(zero);
+            gap2 += d * d;
+        }
+        let hm = self.h_max.max(blk.h);
+        gap2 * T::from_f64(1.0 - BOX_SLACK) >= hm * hm
+    }
+
+    /// Member `g` against the block's lanes `b`: the mask of the pairs
+    /// within reach, dx and r2.
+    #[inline(always)]
+    fn row(&self, g: usize, b: &BlockLanes<V, D>) -> (V::Mask, [V; D], V) {
+        let dx: [V; D] = std::array::from_fn(|k| self.x[g][k] - b.x[k]);
+        let mut r2 = V::splat(Default::default());
+        for d in dx {
+            r2 += d * d;
+        }
+        let hm = self.h[g].max(b.h);
+        (V::and(r2.lt(hm * hm), b.lanes), dx, r2)
+    }
+
+    /// Adds `fa`, masked by `m`, to member `g`'s sums.
+    #[inline(always)]
+    fn add(&mut self, g: usize, m: V::Mask, fa: &I::Acc<V>) {
+        let zero = V::splat(Default::default());
+        for k in 0..<I::Acc<V> as Accum<V>>::LEN {
+            let v = V::select(m, fa.get(k), zero);
+            self.acc[g].set(k, combine::<V, I::Acc<V>>(k, self.acc[g].get(k), v));
+        }
+    }
+
+    /// Member `g`'s sums, reduced over the lanes.
+    #[inline(always)]
+    fn sums(&self, g: usize) -> I::Acc<T> {
+        reduce::<T, V, _, _>(&self.acc[g])
+    }
+}
+
+/// A j-block's shifted positions, h and lanes in use, loaded once per tile.
+struct BlockLanes<V: Num, const D: usize> {
+    x: [V; D],
+    h: V,
+    lanes: V::Mask,
+}
+
+impl<T: Real, V: Num<Scalar = T>, const D: usize> BlockLanes<V, D> {
+    #[inline(always)]
+    fn of(geo: Geometry<'_, T, D>, blk: &JBlock<T>) -> Self {
+        BlockLanes {
+            x: std::array::from_fn(|k| {
+                load_lanes::<V>(&geo.pos[k], blk.start) + V::splat(blk.shift[k])
+            }),
+            h: load_lanes::<V>(geo.h, blk.start),
+            lanes: V::lane_range(0, blk.count),
+        }
+    }
+}
+
 /// Symmetric pass for the particles a of one cell (`run.start..cell_end`)
 /// on tiles: `GROUP` consecutive a against one j-block. The cell's own
 /// pairs a < b run over `run` (the cell, possibly continued by a neighbour
@@ -458,7 +571,6 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     halo: &mut [Vec<T>],
 ) {
     let len = <I::Acc<V> as Accum<V>>::LEN;
-    let zero = V::splat(Default::default());
     let tzero = T::splat(Default::default());
     // The j-blocks: the own run's, then the targets'.
     blocks.clear();
@@ -487,60 +599,21 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
             b += V::LANES;
         }
     }
-    let slack = T::from_f64(1.0 - BOX_SLACK);
     let mut g0 = run.start;
     while g0 < cell_end {
         let gn = (cell_end - g0).min(GROUP);
-        // The group's a, splatted, its box and largest h.
-        let mut pa = [inter.load(|f: &[T]| V::splat(f[g0])); GROUP];
-        let mut xa = [[zero; D]; GROUP];
-        let mut ha = [zero; GROUP];
-        let mut acc = [<I::Acc<V> as Accum<V>>::zero(); GROUP];
-        let mut glo = [T::from_f64(f64::INFINITY); MAX_DIM];
-        let mut ghi = [T::from_f64(f64::NEG_INFINITY); MAX_DIM];
-        let mut gh = tzero;
-        for g in 0..gn {
-            let a = g0 + g;
-            pa[g] = inter.load(|f: &[T]| V::splat(f[a]));
-            for k in 0..D {
-                let x = geo.pos[k][a];
-                xa[g][k] = V::splat(x);
-                glo[k] = glo[k].min(x);
-                ghi[k] = ghi[k].max(x);
-            }
-            ha[g] = V::splat(geo.h[a]);
-            gh = gh.max(geo.h[a]);
-        }
+        let mut group = Group::<T, V, D, I>::of(inter, geo, g0..g0 + gn);
         for (j, blk) in blocks.iter().enumerate() {
             let is_own_run = j < own_blocks;
             // Own run: only blocks holding some b >= the group's first a.
-            if is_own_run && blk.start + blk.count <= g0 {
+            if (is_own_run && blk.start + blk.count <= g0) || group.beyond(blk) {
                 continue;
             }
-            let mut gap2 = tzero;
-            for k in 0..D {
-                let d = (blk.lo[k] - ghi[k]).max(glo[k] - blk.hi[k]).max(tzero);
-                gap2 += d * d;
-            }
-            let hm = gh.max(blk.h);
-            if gap2 * slack >= hm * hm {
-                continue;
-            }
-            let shift: [V; D] = std::array::from_fn(|k| V::splat(blk.shift[k]));
-            let xb: [V; D] =
-                std::array::from_fn(|k| load_lanes::<V>(&geo.pos[k], blk.start) + shift[k]);
-            let hb = load_lanes::<V>(geo.h, blk.start);
-            let lanes = V::lane_range(0, blk.count);
+            let bl = BlockLanes::<V, D>::of(geo, blk);
             // Which a have a pair within reach here (a's side: b >= a in
             // the own run, so with its self pair).
-            let mask_of = |g: usize| {
-                let dx: [V; D] = std::array::from_fn(|k| xa[g][k] - xb[k]);
-                let mut r2 = zero;
-                for d in dx {
-                    r2 += d * d;
-                }
-                let hm = ha[g].max(hb);
-                let mut m = V::and(r2.lt(hm * hm), lanes);
+            let row = |group: &Group<T, V, D, I>, g: usize| {
+                let (mut m, dx, r2) = group.row(g, &bl);
                 if is_own_run {
                     m = V::and(
                         m,
@@ -551,7 +624,7 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
             };
             let mut hit = 0u32;
             for g in 0..gn {
-                if V::any(mask_of(g).0) {
+                if V::any(row(&group, g).0) {
                     hit |= 1 << g;
                 }
             }
@@ -570,10 +643,11 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
                 }
                 // Recomputed rather than kept: cheaper than spilling
                 // GROUP distance vectors.
-                let (m, dx, r2) = mask_of(g);
+                let (m, dx, r2) = row(&group, g);
                 count.evaluated += V::LANES as u64;
                 count.within += V::count(m) as u64;
-                let (fa, fb) = inter.pair(&pa[g], &pb, dx, r2);
+                let (fa, fb) = inter.pair(&group.p[g], &pb, dx, r2);
+                group.add(g, m, &fa);
                 // b's side without the self pair.
                 let mb = if is_own_run {
                     V::and(
@@ -584,8 +658,6 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
                     m
                 };
                 for k in 0..len {
-                    let v = V::select(m, fa.get(k), zero);
-                    acc[g].set(k, combine::<V, I::Acc<V>>(k, acc[g].get(k), v));
                     let w = b_side::<T, V, _>(&fb, mb, k);
                     bsum.set(k, combine::<V, I::Acc<V>>(k, bsum.get(k), w));
                 }
@@ -595,8 +667,8 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
                 add_lanes(s, blk.offset, bsum.get(k), I::Acc::<V>::is_max(k));
             }
         }
-        for (g, acc) in acc.iter().enumerate().take(gn) {
-            let sums: I::Acc<T> = reduce::<T, V, _, _>(acc);
+        for g in 0..gn {
+            let sums = group.sums(g);
             for (k, s) in own.iter_mut().enumerate().take(len) {
                 let o = &mut s[g0 + g - base];
                 *o = combine::<T, I::Acc<T>>(k, *o, sums.get(k));
@@ -622,58 +694,17 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
     count: &mut LaneUse,
 ) {
     let len = <I::Acc<V> as Accum<V>>::LEN;
-    let zero = V::splat(Default::default());
-    let tzero = T::splat(Default::default());
     let gn = group.len();
     debug_assert!(gn <= GROUP && out.len() == gn * len);
-    let a0 = group[0] as usize;
-    let mut pa = [inter.load(|f: &[T]| V::splat(f[a0])); GROUP];
-    let mut xa = [[zero; D]; GROUP];
-    let mut ha = [zero; GROUP];
-    let mut acc = [<I::Acc<V> as Accum<V>>::zero(); GROUP];
-    let mut glo = [T::from_f64(f64::INFINITY); MAX_DIM];
-    let mut ghi = [T::from_f64(f64::NEG_INFINITY); MAX_DIM];
-    let mut gh = tzero;
-    for (g, &a) in group.iter().enumerate() {
-        let a = a as usize;
-        pa[g] = inter.load(|f: &[T]| V::splat(f[a]));
-        for k in 0..D {
-            let x = geo.pos[k][a];
-            xa[g][k] = V::splat(x);
-            glo[k] = glo[k].min(x);
-            ghi[k] = ghi[k].max(x);
-        }
-        ha[g] = V::splat(geo.h[a]);
-        gh = gh.max(geo.h[a]);
-    }
-    let slack = T::from_f64(1.0 - BOX_SLACK);
+    let mut group = Group::<T, V, D, I>::of(inter, geo, group.iter().map(|&a| a as usize));
     for blk in blocks {
-        let mut gap2 = tzero;
-        for k in 0..D {
-            let d = (blk.lo[k] - ghi[k]).max(glo[k] - blk.hi[k]).max(tzero);
-            gap2 += d * d;
-        }
-        let hm = gh.max(blk.h);
-        if gap2 * slack >= hm * hm {
+        if group.beyond(blk) {
             continue;
         }
-        let xb: [V; D] = std::array::from_fn(|k| {
-            load_lanes::<V>(&geo.pos[k], blk.start) + V::splat(blk.shift[k])
-        });
-        let hb = load_lanes::<V>(geo.h, blk.start);
-        let lanes = V::lane_range(0, blk.count);
-        let mask_of = |g: usize| {
-            let dx: [V; D] = std::array::from_fn(|k| xa[g][k] - xb[k]);
-            let mut r2 = zero;
-            for d in dx {
-                r2 += d * d;
-            }
-            let hm = ha[g].max(hb);
-            (V::and(r2.lt(hm * hm), lanes), dx, r2)
-        };
+        let bl = BlockLanes::<V, D>::of(geo, blk);
         let mut hit = 0u32;
         for g in 0..gn {
-            if V::any(mask_of(g).0) {
+            if V::any(group.row(g, &bl).0) {
                 hit |= 1 << g;
             }
         }
@@ -686,18 +717,15 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
             if hit & (1 << g) == 0 {
                 continue;
             }
-            let (m, dx, r2) = mask_of(g);
+            let (m, dx, r2) = group.row(g, &bl);
             count.evaluated += V::LANES as u64;
             count.within += V::count(m) as u64;
-            let fa = inter.pair(&pa[g], &pb, dx, r2).0;
-            for k in 0..len {
-                let v = V::select(m, fa.get(k), zero);
-                acc[g].set(k, combine::<V, I::Acc<V>>(k, acc[g].get(k), v));
-            }
+            let fa = inter.pair(&group.p[g], &pb, dx, r2).0;
+            group.add(g, m, &fa);
         }
     }
     for (g, row) in out.chunks_mut(len).enumerate() {
-        let sums: I::Acc<T> = reduce::<T, V, _, _>(&acc[g]);
+        let sums = group.sums(g);
         for (k, x) in row.iter_mut().enumerate() {
             *x = sums.get(k);
         }

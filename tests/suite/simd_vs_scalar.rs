@@ -39,7 +39,19 @@ fn passes_match<T: Real, V: Num<Scalar = T>, const D: usize>(sim: &Simulation<T,
     let dens = Density::of(p);
     let (mut want, mut got) = (vec![Vec::new(); 3], vec![Vec::new(); 3]);
     engine::symmetric_scalar(grid, geo, &dens, &mut want);
+    eng.lane_use = Default::default();
     eng.symmetric::<V, D, _>(grid, geo, &dens, &mut got);
+    // The lanes within reach are exactly the pairs within reach, each once,
+    // and the self pairs: a tile skipped by its boxes or a row skipped by
+    // its mask never held one.
+    let within = pairs_within_reach(sim);
+    let n = p.len() as u64;
+    assert_eq!(
+        eng.lane_use.within,
+        n + within.iter().sum::<u64>() / 2,
+        "{what}: symmetric lanes within reach"
+    );
+    assert!(eng.lane_use.within <= eng.lane_use.evaluated, "{what}");
     assert_close(&format!("{what} symmetric rho"), &got[0], &want[0], t);
     assert_close(&format!("{what} symmetric drho/dh"), &got[1], &want[1], t);
     assert_close(
@@ -51,7 +63,14 @@ fn passes_match<T: Real, V: Num<Scalar = T>, const D: usize>(sim: &Simulation<T,
 
     let list: Vec<u32> = (0..p.len() as u32).filter(|i| i % 3 != 1).collect();
     engine::gather_scalar(grid, geo, &dens, &list, &mut want);
+    eng.lane_use = Default::default();
     eng.gather::<V, D, _>(grid, geo, &dens, &list, &mut got);
+    // A gather's: each listed particle's pairs and its self pair.
+    let listed: u64 = list.iter().map(|&a| 1 + within[a as usize]).sum();
+    assert_eq!(
+        eng.lane_use.within, listed,
+        "{what}: gather lanes within reach"
+    );
     let pick = |v: &[T]| list.iter().map(|&i| v[i as usize]).collect::<Vec<T>>();
     for (k, name) in ["rho", "drho/dh", "neighbours"].iter().enumerate() {
         let tk = if k == 2 { 0.0 } else { t };
@@ -75,6 +94,42 @@ fn passes_match<T: Real, V: Num<Scalar = T>, const D: usize>(sim: &Simulation<T,
         };
         assert_close(&format!("{what} force {name}"), &got[k], &want[k], t);
     }
+}
+
+/// Per particle, how many others lie within r < max(h_a, h_b) (the nearest
+/// periodic image), by brute force in the engine's arithmetic: dx = x_a -
+/// (x_b + shift) and r2 = sum dx^2 in T, so pairs on the edge of reach
+/// fall on the same side.
+fn pairs_within_reach<T: Real, const D: usize>(sim: &Simulation<T, D>) -> Vec<u64> {
+    let p = &sim.particles;
+    let n = p.len();
+    let zero = T::from_f64(0.0);
+    let mut count = vec![0u64; n];
+    for a in 0..n {
+        for b in a + 1..n {
+            let mut r2 = zero;
+            for k in 0..D {
+                let (xa, xb) = (p.pos[k][a], p.pos[k][b]);
+                let mut d = xa - xb;
+                if sim.domain.periodic[k] {
+                    let l = sim.domain.length(k);
+                    for s in [-l, l] {
+                        let e = xa - (xb + s);
+                        if e.abs() < d.abs() {
+                            d = e;
+                        }
+                    }
+                }
+                r2 += d * d;
+            }
+            let h = p.h[a].max(p.h[b]);
+            if r2 < h * h {
+                count[a] += 1;
+                count[b] += 1;
+            }
+        }
+    }
+    count
 }
 
 /// Whole force computations (density, h iteration, EOS, forces) with the

@@ -40,6 +40,7 @@ fn quick_bench_prints_one_table() {
         "N",
         "neighbours",
         "pair eff.",
+        "lanes in reach",
         "engine",
         "threads",
         "grid ns",
@@ -102,6 +103,20 @@ fn quick_bench_prints_one_table() {
         assert!(h.is_finite() && h >= 0.0, "row {i} h iterations {h}");
         let eff = number(row, i, "pair eff.", col("pair eff."));
         assert!(eff < 1.0, "row {i}: efficiency {eff}");
+        // Lanes in reach: "density / force" fractions on the lane engine,
+        // "-" on the scalar path (which has no lanes). Every evaluated row
+        // has a lane within reach, so at least 1 in LANES (16 at most).
+        let lanes = row[col("lanes in reach")];
+        if engine == "simd" {
+            let f: Vec<f64> = lanes.split(" / ").map(|x| x.parse().unwrap()).collect();
+            assert_eq!(f.len(), 2, "row {i}: {lanes}");
+            assert!(
+                f.iter().all(|&x| (1.0 / 16.0..=1.0).contains(&x)),
+                "row {i}: lanes in reach {lanes}"
+            );
+        } else {
+            assert_eq!(lanes, "-", "row {i}");
+        }
         check_ratio(row, i, "vs scalar", col("vs scalar"), engine == "simd");
         check_ratio(row, i, "vs 1 thread", col("vs 1 thread"), threads == "2");
         let steps: usize = row[col("steps")].parse().unwrap();
