@@ -11,6 +11,7 @@ use crate::common;
 
 use crate::common::{assert_close, particles, tol, Layout};
 use simd_sph::ic::{self, State};
+use simd_sph::kernel::KernelKind;
 use simd_sph::{Config, Real, Simulation, ViscosityForm};
 
 const GAMMA: f64 = 5.0 / 3.0;
@@ -40,7 +41,21 @@ fn schemes(dim: usize) -> Vec<(&'static str, Config)> {
     c.alpha_min = Some(0.05);
     c.grad_h = true;
     c.conduction = 1.0;
-    out.push(("all", c));
+    out.push(("all", c.clone()));
+    // Every option with each of the other kernels too (the tiles evaluate
+    // the kernels on lanes, the reference on scalars), at the cubic
+    // spline's neighbour number, in 1D and 2D: the 3D sets here (8^3 in a
+    // unit box) are too small for the Wendland kernels' support.
+    if dim <= 2 {
+        for (name, kind) in [
+            ("all, Wendland C2", KernelKind::WendlandC2),
+            ("all, Wendland C4", KernelKind::WendlandC4),
+        ] {
+            let mut k = c.clone();
+            k.kernel = kind;
+            out.push((name, k));
+        }
+    }
     out
 }
 
