@@ -733,24 +733,46 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
 }
 
 /// The j-blocks of `segments` (offsets unused: a gather writes no b side).
+/// With `boxed` false the blocks get no boxes (an infinite one, which no
+/// group is beyond): for a group of one or two particles the rows' own
+/// distance masks cost less than the blocks' boxes.
 fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
     grid: &CellGrid<T, D>,
     geo: Geometry<'_, T, D>,
     segments: &[Target],
+    boxed: bool,
     blocks: &mut Vec<JBlock<T>>,
 ) {
     blocks.clear();
+    let inf = T::from_f64(f64::INFINITY);
     for t in segments {
         let shift = image_shift(grid, t.image);
         let (start, end) = (t.start as usize, t.end as usize);
         let mut b = start;
         while b < end {
             let count = (end - b).min(V::LANES);
-            blocks.push(jblock::<T, V, D>(geo, b, count, shift, 0, true));
+            blocks.push(if boxed {
+                jblock::<T, V, D>(geo, b, count, shift, 0, true)
+            } else {
+                JBlock {
+                    start: b,
+                    count,
+                    shift,
+                    lo: [-inf; MAX_DIM],
+                    hi: [inf; MAX_DIM],
+                    h: inf,
+                    offset: 0,
+                    own: true,
+                }
+            });
             b += V::LANES;
         }
     }
 }
+
+/// The fewest list entries of one cell for which a gather builds the
+/// boxes of the cell's j-blocks.
+const GATHER_BOXED: usize = 6;
 
 /// Sorts the targets by particle index and joins those that continue each
 /// other (same shift, same sink, contiguous there too): Morton order makes
@@ -1178,7 +1200,14 @@ impl<T: Real> Engine<T> {
                     let p = grid.occupied_pos[c] as usize;
                     link_targets(grid, Some(c), grid.full(p), segments);
                     merge_targets(grid, segments);
-                    segment_blocks::<T, V, D>(grid, geo, segments, blocks);
+                    // How many entries of this cell follow (boxes pay for
+                    // themselves over a few).
+                    let same = list[i..]
+                        .iter()
+                        .take(GATHER_BOXED)
+                        .take_while(|&&a| grid.cell_of[a as usize] as usize == c)
+                        .count();
+                    segment_blocks::<T, V, D>(grid, geo, segments, same >= GATHER_BOXED, blocks);
                     cell = c;
                 }
                 // The next entries of the same cell, GROUP at most.
