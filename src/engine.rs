@@ -589,15 +589,7 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     }
     let own_blocks = blocks.len();
     for t in targets {
-        let shift = image_shift(grid, t.image);
-        let (start, end) = (t.start as usize, t.end as usize);
-        let mut b = start;
-        while b < end {
-            let count = (end - b).min(V::LANES);
-            let offset = t.offset as usize + (b - start);
-            blocks.push(jblock::<T, V, D>(geo, b, count, shift, offset, t.own));
-            b += V::LANES;
-        }
+        target_blocks::<T, V, D>(grid, geo, t, true, blocks);
     }
     let mut g0 = run.start;
     while g0 < cell_end {
@@ -633,6 +625,7 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
                 continue;
             }
             let pb = inter.load(|f: &[T]| load_lanes::<V>(f, blk.start));
+            // b's side summed over the group, from each slot's identity.
             let mut bsum = <I::Acc<V> as Accum<V>>::zero();
             for k in 0..len {
                 bsum.set(k, b_side::<T, V, _>(&bsum, V::lane_range(0, 0), k));
@@ -733,9 +726,6 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
 }
 
 /// The j-blocks of `segments` (offsets unused: a gather writes no b side).
-/// With `boxed` false the blocks get no boxes (an infinite one, which no
-/// group is beyond): for a group of one or two particles the rows' own
-/// distance masks cost less than the blocks' boxes.
 fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
     grid: &CellGrid<T, D>,
     geo: Geometry<'_, T, D>,
@@ -744,29 +734,44 @@ fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
     blocks: &mut Vec<JBlock<T>>,
 ) {
     blocks.clear();
-    let inf = T::from_f64(f64::INFINITY);
     for t in segments {
-        let shift = image_shift(grid, t.image);
-        let (start, end) = (t.start as usize, t.end as usize);
-        let mut b = start;
-        while b < end {
-            let count = (end - b).min(V::LANES);
-            blocks.push(if boxed {
-                jblock::<T, V, D>(geo, b, count, shift, 0, true)
-            } else {
-                JBlock {
-                    start: b,
-                    count,
-                    shift,
-                    lo: [-inf; MAX_DIM],
-                    hi: [inf; MAX_DIM],
-                    h: inf,
-                    offset: 0,
-                    own: true,
-                }
-            });
-            b += V::LANES;
-        }
+        target_blocks::<T, V, D>(grid, geo, t, boxed, blocks);
+    }
+}
+
+/// Appends the j-blocks of target `t` (`LANES` b each, from its start; its
+/// shift, sink and offsets). With `boxed` false they get no boxes (an
+/// infinite one, which no group is beyond): for a group of one or two
+/// particles the rows' own distance masks cost less than the boxes.
+fn target_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
+    grid: &CellGrid<T, D>,
+    geo: Geometry<'_, T, D>,
+    t: &Target,
+    boxed: bool,
+    blocks: &mut Vec<JBlock<T>>,
+) {
+    let inf = T::from_f64(f64::INFINITY);
+    let shift = image_shift(grid, t.image);
+    let (start, end) = (t.start as usize, t.end as usize);
+    let mut b = start;
+    while b < end {
+        let count = (end - b).min(V::LANES);
+        let offset = t.offset as usize + (b - start);
+        blocks.push(if boxed {
+            jblock::<T, V, D>(geo, b, count, shift, offset, t.own)
+        } else {
+            JBlock {
+                start: b,
+                count,
+                shift,
+                lo: [-inf; MAX_DIM],
+                hi: [inf; MAX_DIM],
+                h: inf,
+                offset,
+                own: t.own,
+            }
+        });
+        b += V::LANES;
     }
 }
 
@@ -940,7 +945,7 @@ fn plan_chunk<T: Real, const D: usize>(
     let (c0, c1) = sched.chunk_cells[x];
     scratch.cells.clear();
     scratch.targets.clear();
-    let one = &mut scratch.blocks_targets;
+    let one = &mut scratch.cell_targets;
     for p in c0 as usize..c1 as usize {
         let cell = grid.occupied[p] as usize;
         link_targets(grid, None, grid.half(p), one);
@@ -999,7 +1004,7 @@ struct ChunkScratch<T> {
     /// The j-blocks of the cell being visited (and of its own run).
     blocks: Vec<JBlock<T>>,
     /// Scratch of `plan_chunk`: one cell's targets.
-    blocks_targets: Vec<Target>,
+    cell_targets: Vec<Target>,
     /// The chunk's lane use in the current pass.
     count: LaneUse,
 }

@@ -83,9 +83,7 @@ pub mod h5w {
         let f = h5::File::create(&scratch).unwrap();
         write(&f);
         f.close().unwrap();
-        let _ = std::fs::remove_file(path);
-        std::fs::copy(&scratch, path).unwrap();
-        std::fs::remove_file(&scratch).unwrap();
+        place(&scratch, path);
     }
 
     /// Edits the HDF5 file at `path` in place with `edit`, through a
@@ -96,9 +94,25 @@ pub mod h5w {
         let f = h5::File::open_rw(&scratch).unwrap();
         edit(&f);
         f.close().unwrap();
+        place(&scratch, path);
+    }
+
+    /// `scratch` copied to a new `path` (a new inode), then removed.
+    fn place(scratch: &Path, path: &Path) {
         let _ = std::fs::remove_file(path);
-        std::fs::copy(&scratch, path).unwrap();
-        std::fs::remove_file(&scratch).unwrap();
+        std::fs::copy(scratch, path).unwrap();
+        std::fs::remove_file(scratch).unwrap();
+    }
+
+    /// SWIFT's 2D header for `n` gas particles in the unit box: Dimension,
+    /// BoxSize with three entries, 64-bit counts, Time 0.
+    pub fn swift_2d_header(f: &h5::File, n: usize) {
+        let h = f.create_group("Header").unwrap();
+        scalar(&h, "Dimension", 2i32);
+        attr(&h, "BoxSize", &[1.0f64, 1.0, 1.0]);
+        attr(&h, "NumPart_ThisFile", &[n as u64, 0, 0, 0, 0, 0]);
+        attr(&h, "NumPart_Total", &[n as u64, 0, 0, 0, 0, 0]);
+        scalar(&h, "Time", 0.0f64);
     }
 
     /// An attribute holding the array `v`.

@@ -149,7 +149,7 @@ fn hdf5_needs_the_feature() {
 mod hdf5_ic {
     use super::*;
 
-    use crate::common::h5w::{attr, create, dataset, edit, scalar};
+    use crate::common::h5w::{attr, create, dataset, edit, scalar, swift_2d_header};
 
     /// Lattice of n^dim points in the unit box, as N x 3 rows (z = 0 in 2D).
     fn lattice(n: usize, dim: usize) -> Vec<f64> {
@@ -199,12 +199,7 @@ mod hdf5_ic {
     fn swift_2d(path: &Path, n: usize) -> usize {
         let total = n * n;
         create(path, |f| {
-            let h = f.create_group("Header").unwrap();
-            scalar(&h, "Dimension", 2i32);
-            attr(&h, "BoxSize", &[1.0f64, 1.0, 1.0]);
-            attr(&h, "NumPart_ThisFile", &[total as u64, 0, 0, 0, 0, 0]);
-            attr(&h, "NumPart_Total", &[total as u64, 0, 0, 0, 0, 0]);
-            scalar(&h, "Time", 0.0f64);
+            swift_2d_header(f, total);
             let g = f.create_group("PartType0").unwrap();
             dataset(&g, "Coordinates", &[total, 3], &lattice(n, 2));
             let mut vel = vec![0.0f64; 3 * total];

@@ -134,19 +134,14 @@ fn csv_positions_on_and_beyond_the_periodic_edge_are_wrapped() {
 #[cfg(feature = "hdf5")]
 mod hdf5_ic {
     use super::*;
-    use crate::common::h5w::{attr, create, dataset, scalar};
+    use crate::common::h5w::{create, dataset, swift_2d_header};
 
     /// SWIFT's makeIC layout in 2D: no HydroScheme group, no marker,
     /// SmoothingLength `h` (SWIFT's convention) when given.
     pub(crate) fn swift_ic(path: &std::path::Path, rows: &[(u64, f64, f64)], h: Option<f64>) {
         let n = rows.len();
         create(path, |f| {
-            let hd = f.create_group("Header").unwrap();
-            scalar(&hd, "Dimension", 2i32);
-            attr(&hd, "BoxSize", &[1.0f64, 1.0, 1.0]);
-            attr(&hd, "NumPart_ThisFile", &[n as u64, 0, 0, 0, 0, 0]);
-            attr(&hd, "NumPart_Total", &[n as u64, 0, 0, 0, 0, 0]);
-            scalar(&hd, "Time", 0.0f64);
+            swift_2d_header(f, n);
             let g = f.create_group("PartType0").unwrap();
             let coords: Vec<f64> = rows.iter().flat_map(|r| [r.1, r.2, 0.0]).collect();
             dataset(&g, "Coordinates", &[n, 3], &coords);
