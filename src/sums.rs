@@ -46,6 +46,91 @@ pub fn to_fixed(x: f64, e: i32) -> i128 {
     }
 }
 
+/// A sum of terms in units of 2^e, each truncated toward zero as by
+/// [`to_fixed`], with the same integer result in any order, formed mostly
+/// in float arithmetic: a term scaled to q = x 2^-e (exact, a power-of-two
+/// scaling) splits exactly into three integers below 2^31, the parts of q
+/// at 2^62, 2^31 and 1 (each remainder is exact: below the part above it
+/// and a multiple of q's last place); f64 sums of fewer than 2^22 such
+/// integers are exact, so they are moved into an i128 every
+/// [`FLUSH`] terms. No variable 128-bit shifts and no saturating
+/// float-to-int casts per term: about a third of the instructions of
+/// [`to_fixed`]. Where 2^-e is not a normal number, terms go through
+/// [`to_fixed`] itself.
+#[derive(Debug, Clone, Copy)]
+pub struct FixedSum {
+    e: i32,
+    /// 2^-e when the float path applies.
+    scale: Option<f64>,
+    parts: [f64; 3],
+    pending: u32,
+    total: i128,
+}
+
+/// Terms per move of the float parts into the integer total.
+pub const FLUSH: u32 = 1 << 20;
+
+const P31: f64 = (1u64 << 31) as f64;
+const P62: f64 = (1u64 << 62) as f64;
+
+impl FixedSum {
+    /// An empty sum in units of 2^e (from [`unit_exponent`]).
+    pub fn new(e: i32) -> Self {
+        let scale = (-1000..=1000).contains(&e).then(|| pow2(-e));
+        FixedSum {
+            e,
+            scale,
+            parts: [0.0; 3],
+            pending: 0,
+            total: 0,
+        }
+    }
+
+    /// Adds `x` (below 2^(e + 126 - HEADROOM) in magnitude).
+    #[inline]
+    pub fn add(&mut self, x: f64) {
+        match self.scale {
+            Some(scale) if x.is_finite() => {
+                let q = x * scale;
+                let a = (q * (1.0 / P62)).trunc();
+                let r = q - a * P62;
+                let b = (r * (1.0 / P31)).trunc();
+                let c = (r - b * P31).trunc();
+                self.parts[0] += a;
+                self.parts[1] += b;
+                self.parts[2] += c;
+                self.pending += 1;
+                if self.pending == FLUSH {
+                    self.flush();
+                }
+            }
+            _ => self.total += to_fixed(x, self.e),
+        }
+    }
+
+    fn flush(&mut self) {
+        let [a, b, c] = self.parts;
+        self.total += ((a as i64 as i128) << 62) + ((b as i64 as i128) << 31) + c as i64 as i128;
+        self.parts = [0.0; 3];
+        self.pending = 0;
+    }
+
+    /// The sum with `other` (the same unit).
+    pub fn merge(mut self, mut other: FixedSum) -> FixedSum {
+        debug_assert_eq!(self.e, other.e);
+        self.flush();
+        other.flush();
+        self.total += other.total;
+        self
+    }
+
+    /// The integer sum, in units of 2^e.
+    pub fn fixed(mut self) -> i128 {
+        self.flush();
+        self.total
+    }
+}
+
 /// A fixed-point sum back as a number (one rounding).
 pub fn from_fixed(s: i128, e: i32) -> f64 {
     s as f64 * pow2(e)
@@ -85,5 +170,63 @@ mod tests {
         }
         let exact = s + c;
         assert!((from_fixed(fwd, e) - exact).abs() <= 1e-15 * exact.abs().max(max));
+    }
+
+    #[test]
+    fn the_float_path_gives_the_integers_of_the_bit_path() {
+        // Terms over many magnitudes and both signs, against units from
+        // their own maximum and from maxima far above them; one term at a
+        // time and all of them, across the flushes.
+        let mut x = 0x9e3779b97f4a7c15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for max_exp in [-1030, -300, -60, -20, -1, 0, 1, 7, 40, 300, 1000] {
+            let max = 2f64.powi(max_exp) * 1.37;
+            for spread in [0, 10, 60, 100, 200] {
+                let top = max * 2f64.powi(spread / 4);
+                if !top.is_finite() {
+                    continue;
+                }
+                let e = unit_exponent(top);
+                let mut all = FixedSum::new(e);
+                let mut want = 0i128;
+                let count = if max_exp == 0 {
+                    FLUSH as usize + 5000
+                } else {
+                    3000
+                };
+                for j in 0..count {
+                    let r = next();
+                    let mant = 1.0 + (r >> 12) as f64 / (1u64 << 52) as f64;
+                    let shift = (r % (spread as u64 + 1)) as i32;
+                    let sign = if r & 1 == 1 { -1.0 } else { 1.0 };
+                    let t = sign * max * mant / 2.0 * 2f64.powi(-shift);
+                    want += to_fixed(t, e);
+                    all.add(t);
+                    if j < 3000 {
+                        let mut one = FixedSum::new(e);
+                        one.add(t);
+                        assert_eq!(one.fixed(), to_fixed(t, e), "term {t:e}, unit 2^{e}");
+                    }
+                }
+                for t in [0.0, -0.0, f64::MIN_POSITIVE, -f64::MIN_POSITIVE / 3.0] {
+                    let mut one = FixedSum::new(e);
+                    one.add(t);
+                    assert_eq!(one.fixed(), to_fixed(t, e), "term {t:e}, unit 2^{e}");
+                }
+                let (mut left, mut right) = (FixedSum::new(e), FixedSum::new(e));
+                left.add(max);
+                right.add(-max / 3.0);
+                assert_eq!(
+                    left.merge(right).fixed(),
+                    to_fixed(max, e) + to_fixed(-max / 3.0, e)
+                );
+                assert_eq!(all.fixed(), want, "unit 2^{e}");
+            }
+        }
     }
 }

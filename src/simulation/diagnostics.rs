@@ -9,6 +9,7 @@ use super::pool::in_pool;
 use super::{Diagnostics, Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
+use crate::sums::FixedSum;
 
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// Conserved quantities now.
@@ -92,19 +93,34 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             };
         }
         let unit = max.map(crate::sums::unit_exponent);
-        let mut fixed = in_pool(&self.pool, || {
-            (0..p.len())
+        let empty: [FixedSum; SLOTS] = unit.map(FixedSum::new);
+        // A sequential loop per piece of MIN_LEN particles, so the
+        // accumulators stay in place (a fold would move them per term).
+        let n = p.len();
+        let sums = in_pool(&self.pool, || {
+            (0..n.div_ceil(MIN_LEN))
                 .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .map(|i| {
-                    let t = terms(i);
-                    std::array::from_fn(|k| crate::sums::to_fixed(t[k], unit[k]))
+                .map(|piece| {
+                    let mut s = empty;
+                    for i in piece * MIN_LEN..((piece + 1) * MIN_LEN).min(n) {
+                        for (s, t) in s.iter_mut().zip(terms(i)) {
+                            s.add(t);
+                        }
+                    }
+                    s
                 })
                 .reduce(
-                    || [0i128; SLOTS],
-                    |a, b| std::array::from_fn(|k| a[k] + b[k]),
+                    || empty,
+                    |a, b| {
+                        let mut m = a;
+                        for (m, (a, b)) in m.iter_mut().zip(a.into_iter().zip(b)) {
+                            *m = a.merge(b);
+                        }
+                        m
+                    },
                 )
         });
+        let mut fixed: [i128; SLOTS] = sums.map(FixedSum::fixed);
         if let Some(c) = comm {
             let all = crate::comm::gather_values(c, &fixed);
             fixed = std::array::from_fn(|k| all.iter().map(|r| r[k]).sum());
