@@ -72,6 +72,28 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let zero = T::splat(Default::default());
         // Own particles only: a ghost's owner checks it.
         let owned = self.owned();
+        let mut limit = f64::INFINITY;
+        for k in 0..D {
+            if self.domain.periodic[k] {
+                limit = limit.min(0.5 * self.domain.length(k).to_f64());
+            }
+        }
+        // The common case first, in a pass that branches on nothing: every
+        // h finite and positive, the largest below the limit. Only when
+        // that fails does the pass below find the particle to name.
+        let (good, hmax) = in_pool(&self.pool, || {
+            p.h[owned.clone()]
+                .par_chunks(MIN_LEN)
+                .map(|c| {
+                    c.iter().fold((true, zero), |(good, m), &h| {
+                        (good & (h.is_finite() & (h > zero)), m.max(h))
+                    })
+                })
+                .reduce(|| (true, zero), |a, b| (a.0 & b.0, a.1.max(b.1)))
+        });
+        if good && hmax.to_f64() < limit {
+            return Ok((hmax.to_f64(), limit));
+        }
         // The first bad h, else the first largest (the same for any split).
         let (bad, imax, hmax) = in_pool(&self.pool, || {
             p.h[owned.clone()]
@@ -102,12 +124,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 value: h.to_f64(),
                 expected: "finite and positive",
             });
-        }
-        let mut limit = f64::INFINITY;
-        for k in 0..D {
-            if self.domain.periodic[k] {
-                limit = limit.min(0.5 * self.domain.length(k).to_f64());
-            }
         }
         let h = hmax.to_f64();
         if h >= limit {
