@@ -63,6 +63,8 @@ pub struct FixedSum {
     /// 2^-e when the float path applies.
     scale: Option<f64>,
     parts: [f64; 3],
+    /// The same parts, four terms at a time ([`FixedSum::add_lanes`]).
+    lanes: [f64x4; 3],
     pending: u32,
     total: i128,
 }
@@ -73,6 +75,8 @@ pub const FLUSH: u32 = 1 << 20;
 const P31: f64 = (1u64 << 31) as f64;
 const P62: f64 = (1u64 << 62) as f64;
 
+use wide::f64x4;
+
 impl FixedSum {
     /// An empty sum in units of 2^e (from [`unit_exponent`]).
     pub fn new(e: i32) -> Self {
@@ -81,13 +85,41 @@ impl FixedSum {
             e,
             scale,
             parts: [0.0; 3],
+            lanes: [f64x4::splat(0.0); 3],
             pending: 0,
             total: 0,
         }
     }
 
+    /// Adds the four terms of `x`, as four [`FixedSum::add`]s: in lanes
+    /// when every term takes the float path.
+    #[inline(always)]
+    pub fn add_lanes(&mut self, x: f64x4) {
+        match self.scale {
+            Some(scale) if x.is_finite().all() => {
+                let q = x * f64x4::splat(scale);
+                let a = (q * f64x4::splat(1.0 / P62)).trunc();
+                let r = q - a * f64x4::splat(P62);
+                let b = (r * f64x4::splat(1.0 / P31)).trunc();
+                let c = (r - b * f64x4::splat(P31)).trunc();
+                self.lanes[0] += a;
+                self.lanes[1] += b;
+                self.lanes[2] += c;
+                self.pending += 4;
+                if self.pending >= FLUSH {
+                    self.flush();
+                }
+            }
+            _ => {
+                for t in x.to_array() {
+                    self.add(t);
+                }
+            }
+        }
+    }
+
     /// Adds `x` (below 2^(e + 126 - HEADROOM) in magnitude).
-    #[inline]
+    #[inline(always)]
     pub fn add(&mut self, x: f64) {
         match self.scale {
             Some(scale) if x.is_finite() => {
@@ -100,7 +132,7 @@ impl FixedSum {
                 self.parts[1] += b;
                 self.parts[2] += c;
                 self.pending += 1;
-                if self.pending == FLUSH {
+                if self.pending >= FLUSH {
                     self.flush();
                 }
             }
@@ -109,6 +141,11 @@ impl FixedSum {
     }
 
     fn flush(&mut self) {
+        // Lane sums of integers below 2^31, fewer than 2^20 of them: exact.
+        for (p, l) in self.parts.iter_mut().zip(self.lanes) {
+            *p += l.reduce_add();
+        }
+        self.lanes = [f64x4::splat(0.0); 3];
         let [a, b, c] = self.parts;
         self.total += ((a as i64 as i128) << 62) + ((b as i64 as i128) << 31) + c as i64 as i128;
         self.parts = [0.0; 3];
@@ -146,6 +183,7 @@ fn pow2(k: i32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use wide::f64x4;
 
     #[test]
     fn the_sum_does_not_depend_on_the_order_and_is_close_to_exact() {
@@ -206,7 +244,14 @@ mod tests {
                     let sign = if r & 1 == 1 { -1.0 } else { 1.0 };
                     let t = sign * max * mant / 2.0 * 2f64.powi(-shift);
                     want += to_fixed(t, e);
-                    all.add(t);
+                    // Every fourth term with three others in lanes.
+                    if j % 4 == 0 {
+                        let ts = [t, -t / 3.0, t * 0.75, -t];
+                        all.add_lanes(f64x4::from(ts));
+                        want += ts[1..].iter().map(|&x| to_fixed(x, e)).sum::<i128>();
+                    } else {
+                        all.add(t);
+                    }
                     if j < 3000 {
                         let mut one = FixedSum::new(e);
                         one.add(t);

@@ -10,6 +10,7 @@ use super::{Diagnostics, Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
 use crate::sums::FixedSum;
+use wide::f64x4;
 
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// Conserved quantities now.
@@ -47,22 +48,78 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             t[3 + D] = m * u[i].to_f64();
             t
         };
+        // The same terms for particles i..i + 4 (each lane as `terms`).
+        let terms4 = |i: usize| -> [f64x4; SLOTS] {
+            let get =
+                |f: &[T]| f64x4::from(std::array::from_fn::<f64, 4, _>(|l| f[i + l].to_f64()));
+            let mut t = [f64x4::splat(0.0); SLOTS];
+            let m = get(&p.mass);
+            t[0] = m;
+            let mut v2 = f64x4::splat(0.0);
+            for k in 0..D {
+                let v = get(&vel[k]);
+                t[1 + k] = m * v;
+                v2 += v * v;
+            }
+            t[1 + D] = m * v2.sqrt();
+            t[2 + D] = f64x4::splat(0.5) * m * v2;
+            t[3 + D] = m * get(u);
+            t
+        };
+        let n = p.len();
+        // Pieces of MIN_LEN particles, each a sequential loop (four at a
+        // time) whose accumulators stay in registers.
+        let pieces = n.div_ceil(MIN_LEN);
+        let piece = |j: usize| j * MIN_LEN..((j + 1) * MIN_LEN).min(n);
         // Two passes: the largest term of every slot, then the sums in a
         // unit below it (crate::sums): exact integer sums, so their bits do
         // not depend on the order of the particles or on how many ranks
         // hold them.
         // In parallel: maxima and integer sums combine exactly in any
-        // order (the canary only has to stay finite).
-        let first = |i: usize| -> (f64, [f64; SLOTS]) {
-            let mut canary = p.h[i].to_f64() + p.rho[i].to_f64();
-            for k in 0..D {
-                canary += p.pos[k][i].to_f64();
+        // order (the canary only has to stay finite). A slot with a term
+        // that is not finite has the maximum NaN.
+        let first = |j: usize| -> (f64, [f64; SLOTS]) {
+            let r = piece(j);
+            let mut canary = f64x4::splat(0.0);
+            let mut most = [f64x4::splat(0.0); SLOTS];
+            let mut finite = [f64x4::splat(0.0).is_finite(); SLOTS];
+            let mut i = r.start;
+            let get = |f: &[T], i: usize| {
+                f64x4::from(std::array::from_fn::<f64, 4, _>(|l| f[i + l].to_f64()))
+            };
+            while i + 4 <= r.end {
+                canary += get(&p.h, i) + get(&p.rho, i);
+                for k in 0..D {
+                    canary += get(&p.pos[k], i);
+                }
+                for (k, t) in terms4(i).into_iter().enumerate() {
+                    most[k] = most[k].max(t.abs());
+                    finite[k] &= t.is_finite();
+                }
+                i += 4;
             }
-            let mut m = [0.0f64; SLOTS];
-            for (m, t) in m.iter_mut().zip(terms(i)) {
-                *m = if t.is_finite() { t.abs() } else { f64::NAN };
+            let mut c = canary.reduce_add();
+            let mut m: [f64; SLOTS] = std::array::from_fn(|k| {
+                if finite[k].all() {
+                    most[k].to_array().into_iter().fold(0.0, f64::max)
+                } else {
+                    f64::NAN
+                }
+            });
+            for i in i..r.end {
+                c += p.h[i].to_f64() + p.rho[i].to_f64();
+                for k in 0..D {
+                    c += p.pos[k][i].to_f64();
+                }
+                for (m, t) in m.iter_mut().zip(terms(i)) {
+                    *m = if m.is_nan() || !t.is_finite() {
+                        f64::NAN
+                    } else {
+                        m.max(t.abs())
+                    };
+                }
             }
-            (canary, m)
+            (c, m)
         };
         let larger = |a: (f64, [f64; SLOTS]), b: (f64, [f64; SLOTS])| {
             let mut m = a.1;
@@ -77,9 +134,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             (a.0 + b.0, m)
         };
         let (mut canary, mut max) = in_pool(&self.pool, || {
-            (0..p.len())
+            (0..pieces)
                 .into_par_iter()
-                .with_min_len(MIN_LEN)
                 .map(first)
                 .reduce(|| (0.0, [0.0; SLOTS]), larger)
         });
@@ -94,15 +150,20 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         let unit = max.map(crate::sums::unit_exponent);
         let empty: [FixedSum; SLOTS] = unit.map(FixedSum::new);
-        // A sequential loop per piece of MIN_LEN particles, so the
-        // accumulators stay in place (a fold would move them per term).
-        let n = p.len();
         let sums = in_pool(&self.pool, || {
-            (0..n.div_ceil(MIN_LEN))
+            (0..pieces)
                 .into_par_iter()
-                .map(|piece| {
+                .map(|j| {
+                    let r = piece(j);
                     let mut s = empty;
-                    for i in piece * MIN_LEN..((piece + 1) * MIN_LEN).min(n) {
+                    let mut i = r.start;
+                    while i + 4 <= r.end {
+                        for (s, t) in s.iter_mut().zip(terms4(i)) {
+                            s.add_lanes(t);
+                        }
+                        i += 4;
+                    }
+                    for i in i..r.end {
                         for (s, t) in s.iter_mut().zip(terms(i)) {
                             s.add(t);
                         }
