@@ -207,30 +207,30 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         (d, canary)
     }
 
-    /// The sum of every position, velocity, h, rho and u (in parallel):
-    /// finite unless one of them is not (or the sum overflows, which
-    /// `check_finite` then clears).
-    fn canary(&self) -> f64 {
+    /// Whether every position, velocity, h, rho and u is finite (in
+    /// parallel, per field and piece of 4096: a loop of bit tests without
+    /// branches).
+    fn all_finite(&self) -> bool {
         let p = &self.particles;
+        // No Vec: a step allocates nothing.
+        let mut fields: [&[T]; 9] = [&[]; 9];
+        fields[..3].copy_from_slice(&[&p.h[..], &p.rho[..], &p.u[..]]);
+        for k in 0..D {
+            fields[3 + 2 * k] = &p.pos[k];
+            fields[4 + 2 * k] = &p.vel[k];
+        }
         in_pool(&self.pool, || {
-            (0..p.len())
-                .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .map(|i| {
-                    let mut s = p.h[i].to_f64() + p.rho[i].to_f64() + p.u[i].to_f64();
-                    for k in 0..D {
-                        s += p.pos[k][i].to_f64() + p.vel[k][i].to_f64();
-                    }
-                    s
-                })
-                .sum()
+            fields[..3 + 2 * D].par_iter().all(|f| {
+                f.par_chunks(MIN_LEN)
+                    .all(|c| c.iter().fold(true, |ok, x| ok & x.is_finite()))
+            })
         })
     }
 
     /// Names the first non-finite value (`check_finite`) where the canary
     /// says there is one, on any rank.
     pub(super) fn check_canary(&self, step: u64) -> Result<()> {
-        let bad = !self.canary().is_finite();
+        let bad = !self.all_finite();
         match self.comm() {
             None if bad => self.check_finite(step),
             None => Ok(()),
