@@ -100,6 +100,8 @@ pub struct CellGrid<T: Real, const D: usize> {
     keys: Vec<u64>,
     pairs: Vec<(u64, u32)>,
     order: Vec<u32>,
+    /// The runs of `order` (scratch of `sort_and_fill`).
+    runs: Vec<crate::particles::Run>,
     sorted_cells: Vec<u32>,
     /// The support `plan` was asked for (0 before the first plan).
     requested: f64,
@@ -144,6 +146,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             keys: Vec::new(),
             pairs: Vec::new(),
             order: Vec::new(),
+            runs: Vec::new(),
             sorted_cells: Vec::new(),
             requested: 0.0,
             levels: Vec::new(),
@@ -673,12 +676,17 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             morton::sort_order(&self.keys, &mut self.pairs, &mut self.order);
         }
         // The keys are spent: they hold the permuted ids meanwhile.
-        p.permute_with(&self.order, scratch, &mut self.keys);
+        crate::particles::order_runs(&self.order, &mut self.runs);
+        p.permute_runs(&self.order, &self.runs, scratch, &mut self.keys);
         let cell_of = &self.cell_of;
-        self.order
-            .par_iter()
-            .map(|&o| cell_of[o as usize])
-            .collect_into_vec(&mut self.sorted_cells);
+        if crate::particles::few_runs(&self.runs, n) {
+            crate::particles::permuted_into(cell_of, &self.runs, &mut self.sorted_cells);
+        } else {
+            self.order
+                .par_iter()
+                .map(|&o| cell_of[o as usize])
+                .collect_into_vec(&mut self.sorted_cells);
+        }
         std::mem::swap(&mut self.cell_of, &mut self.sorted_cells);
         self.fill_ranges();
         true

@@ -229,6 +229,27 @@ impl<T: Real, const D: usize> Particles<T, D> {
         gather(&mut self.step_end, order, id_scratch);
     }
 
+    /// [`Particles::permute_with`] for an order given also as its runs
+    /// ([`order_runs`]): when there are few (a sort after a few particles
+    /// changed cell moves whole stretches by one place), each field is
+    /// copied run by run, a memcpy each, instead of element by element.
+    pub fn permute_runs(
+        &mut self,
+        order: &[u32],
+        runs: &[Run],
+        scratch: &mut Vec<T>,
+        id_scratch: &mut Vec<u64>,
+    ) {
+        debug_assert_eq!(order.len(), self.len());
+        if !few_runs(runs, order.len()) {
+            return self.permute_with(order, scratch, id_scratch);
+        }
+        self.for_each_real_field(|_, field| copy_runs(field, runs, scratch));
+        copy_runs(&mut self.id, runs, id_scratch);
+        copy_runs(&mut self.step_begin, runs, id_scratch);
+        copy_runs(&mut self.step_end, runs, id_scratch);
+    }
+
     /// Checks the primary state: finite positions and velocities, positive
     /// mass and u, positive h where given (`h_required`), and every
     /// coordinate inside the box on periodic axes.
@@ -335,6 +356,56 @@ fn check_dimension<const D: usize>() -> Result<()> {
 
 /// `field[i] = field[order[i]]` through a scratch buffer, in parallel (in
 /// the current rayon pool; element-wise, so the same for any split).
+/// A run of an order: `len` destinations from `dst` take the sources
+/// from `src` (order[dst + j] = src + j).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Run {
+    /// The first destination.
+    pub dst: u32,
+    /// Its source.
+    pub src: u32,
+    /// Destinations in the run.
+    pub len: u32,
+}
+
+/// Runs are copied run by run below one per this many particles.
+const FEW_RUNS: usize = 16;
+
+/// The runs of `order`, in destination order, into `runs`.
+pub fn order_runs(order: &[u32], runs: &mut Vec<Run>) {
+    runs.clear();
+    for (i, &o) in order.iter().enumerate() {
+        match runs.last_mut() {
+            Some(r) if r.src + r.len == o => r.len += 1,
+            _ => runs.push(Run {
+                dst: i as u32,
+                src: o,
+                len: 1,
+            }),
+        }
+    }
+}
+
+/// `field` permuted by the order whose runs are `runs`.
+fn copy_runs<T: Copy>(field: &mut Vec<T>, runs: &[Run], scratch: &mut Vec<T>) {
+    permuted_into(field, runs, scratch);
+    std::mem::swap(field, scratch);
+}
+
+/// `src` permuted by the order whose runs are `runs`, into `out`: a copy
+/// per run.
+pub fn permuted_into<T: Copy>(src: &[T], runs: &[Run], out: &mut Vec<T>) {
+    out.clear();
+    for r in runs {
+        out.extend_from_slice(&src[r.src as usize..(r.src + r.len) as usize]);
+    }
+}
+
+/// Whether `runs` are few enough for [`permuted_into`] to beat a gather.
+pub fn few_runs(runs: &[Run], n: usize) -> bool {
+    runs.len() * FEW_RUNS <= n
+}
+
 fn gather<T: Copy + Send + Sync>(field: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
     use rayon::prelude::*;
     let src = &field[..];
@@ -344,4 +415,64 @@ fn gather<T: Copy + Send + Sync>(field: &mut Vec<T>, order: &[u32], scratch: &mu
         .map(|&o| src[o as usize])
         .collect_into_vec(scratch);
     std::mem::swap(field, scratch);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An order that moves a few particles far (as a sort after a few
+    /// changed cell does), and a shuffle: permuting run by run gives what
+    /// the element-by-element gather gives, every field and the ids.
+    #[test]
+    fn permuting_by_runs_is_the_gather() {
+        let n = 4096;
+        let mut base = Particles::<f32, 2>::zeros(n);
+        base.for_each_real_field(|_, f| {
+            for (i, x) in f.iter_mut().enumerate() {
+                *x = i as f32 * 0.5 + 1.0;
+            }
+        });
+        for (i, (b, e)) in base
+            .step_begin
+            .iter_mut()
+            .zip(&mut base.step_end)
+            .enumerate()
+        {
+            (*b, *e) = (i as u64, 2 * i as u64 + 1);
+        }
+        let mut few: Vec<u32> = (0..n as u32).collect();
+        // Particle 10 to place 3000, particle 2500 to place 7, 4000 to 4001.
+        let moved = few.remove(10);
+        few.insert(3000, moved);
+        let moved = few.remove(2500);
+        few.insert(7, moved);
+        few.swap(4000, 4001);
+        let mut shuffle: Vec<u32> = (0..n as u32).collect();
+        let mut x = 12345u64;
+        for i in (1..n).rev() {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            shuffle.swap(i, (x >> 33) as usize % (i + 1));
+        }
+        for (order, expect_few) in [(few, true), (shuffle, false)] {
+            let mut runs = Vec::new();
+            order_runs(&order, &mut runs);
+            assert_eq!(few_runs(&runs, n), expect_few, "{} runs", runs.len());
+            let total: u32 = runs.iter().map(|r| r.len).sum();
+            assert_eq!(total as usize, n);
+            let (mut a, mut b) = (base.clone(), base.clone());
+            a.permute_with(&order, &mut Vec::new(), &mut Vec::new());
+            b.permute_runs(&order, &runs, &mut Vec::new(), &mut Vec::new());
+            assert_eq!(a, b);
+            // And the runs path itself, whatever their number.
+            let mut c = base.clone();
+            c.for_each_real_field(|_, f| copy_runs(f, &runs, &mut Vec::new()));
+            copy_runs(&mut c.id, &runs, &mut Vec::new());
+            copy_runs(&mut c.step_begin, &runs, &mut Vec::new());
+            copy_runs(&mut c.step_end, &runs, &mut Vec::new());
+            assert_eq!(a, c);
+        }
+    }
 }
