@@ -102,6 +102,10 @@ pub struct CellGrid<T: Real, const D: usize> {
     order: Vec<u32>,
     /// The runs of `order` (scratch of `sort_and_fill`).
     runs: Vec<crate::particles::Run>,
+    /// `occupied` before the last `fill_ranges` (scratch).
+    occupied_before: Vec<u32>,
+    /// Whether the last `fill_ranges` left `occupied` as it was.
+    same_occupied: bool,
     sorted_cells: Vec<u32>,
     /// The support `plan` was asked for (0 before the first plan).
     requested: f64,
@@ -147,6 +151,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             pairs: Vec::new(),
             order: Vec::new(),
             runs: Vec::new(),
+            occupied_before: Vec::new(),
+            same_occupied: false,
             sorted_cells: Vec::new(),
             requested: 0.0,
             levels: Vec::new(),
@@ -482,11 +488,26 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         grid.fill_half_links(&mut links, &grid.occupied, &start);
         self.half_start = start;
         self.half_links = links;
+        self.renew_generation();
+        self.full_built = false;
+    }
+
+    /// A new `generation` with the links kept: after a sort that moved
+    /// particles between cells that all stay occupied, with the reaches
+    /// they had, the links are the same (they join cells, whatever their
+    /// particles), but a schedule planned for the old particle ranges must
+    /// be planned again.
+    pub fn renew_generation(&mut self) {
         // Unique over all grids, so a schedule never mistakes another
         // grid's links for the ones it was planned for.
         static GENERATION: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
         self.generation = GENERATION.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        self.full_built = false;
+    }
+
+    /// Whether the last `sort_and_fill` left the same cells occupied as
+    /// before it (then links made before it still join the right cells).
+    pub fn same_cells(&self) -> bool {
+        self.same_occupied
     }
 
     /// Writes the half links of `cells` (consecutive occupied cells) into
@@ -656,6 +677,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             let moved = self.cell_of != self.sorted_cells || self.cell_start.is_empty();
             if moved {
                 self.fill_ranges();
+            } else {
+                self.same_occupied = true;
             }
             return moved;
         }
@@ -695,6 +718,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// Cell ranges from `cell_of` (particles already sorted by cell).
     fn fill_ranges(&mut self) {
         let total: usize = self.dims.iter().product();
+        std::mem::swap(&mut self.occupied, &mut self.occupied_before);
+        self.fill_occupied(total);
+        self.same_occupied = self.occupied == self.occupied_before;
+    }
+
+    fn fill_occupied(&mut self, total: usize) {
         self.cell_start.clear();
         self.cell_start.resize(total, 0);
         self.cell_end.clear();

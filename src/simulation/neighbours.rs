@@ -156,13 +156,17 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         in_pool(&self.pool, || {
             let moved = grid.sort_and_fill(particles, scratch);
-            // Cells, order and links stay when nobody changed cell and no
+            // The links stay when the same cells are occupied and no
             // cell's reach changed level (a quiet gas, or a step with few
-            // active particles): the grid is a function of the particles
-            // alone, whatever it was before, so a resumed run finds the
-            // same one.
-            if !keep || moved || !grid.same_reach(&particles.h, REACH_MARGIN) {
+            // active particles: links join cells, whatever particles they
+            // hold); particles that moved between such cells only need the
+            // schedules planned again. Either way the links are a function
+            // of the particles alone, whatever they were before, so a
+            // resumed run finds the same ones.
+            if !keep || !grid.same_cells() || !grid.same_reach(&particles.h, REACH_MARGIN) {
                 grid.link(&particles.h, REACH_MARGIN);
+            } else if moved {
+                grid.renew_generation();
             }
         });
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
