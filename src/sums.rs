@@ -77,6 +77,21 @@ const P62: f64 = (1u64 << 62) as f64;
 
 use wide::f64x4;
 
+/// A term in units, q, as its three integer parts at 2^62, 2^31 and 1
+/// (see [`FixedSum`]), for one value or four lanes (`splat` a constant,
+/// `trunc` toward zero).
+#[inline(always)]
+fn split<V>(q: V, splat: impl Fn(f64) -> V, trunc: impl Fn(V) -> V) -> [V; 3]
+where
+    V: Copy + std::ops::Mul<Output = V> + std::ops::Sub<Output = V>,
+{
+    let a = trunc(q * splat(1.0 / P62));
+    let r = q - a * splat(P62);
+    let b = trunc(r * splat(1.0 / P31));
+    let c = trunc(r - b * splat(P31));
+    [a, b, c]
+}
+
 impl FixedSum {
     /// An empty sum in units of 2^e (from [`unit_exponent`]).
     pub fn new(e: i32) -> Self {
@@ -97,14 +112,10 @@ impl FixedSum {
     pub fn add_lanes(&mut self, x: f64x4) {
         match self.scale {
             Some(scale) if x.is_finite().all() => {
-                let q = x * f64x4::splat(scale);
-                let a = (q * f64x4::splat(1.0 / P62)).trunc();
-                let r = q - a * f64x4::splat(P62);
-                let b = (r * f64x4::splat(1.0 / P31)).trunc();
-                let c = (r - b * f64x4::splat(P31)).trunc();
-                self.lanes[0] += a;
-                self.lanes[1] += b;
-                self.lanes[2] += c;
+                let parts = split(x * f64x4::splat(scale), f64x4::splat, f64x4::trunc);
+                for (l, p) in self.lanes.iter_mut().zip(parts) {
+                    *l += p;
+                }
                 self.pending += 4;
                 if self.pending >= FLUSH {
                     self.flush();
@@ -123,14 +134,10 @@ impl FixedSum {
     pub fn add(&mut self, x: f64) {
         match self.scale {
             Some(scale) if x.is_finite() => {
-                let q = x * scale;
-                let a = (q * (1.0 / P62)).trunc();
-                let r = q - a * P62;
-                let b = (r * (1.0 / P31)).trunc();
-                let c = (r - b * P31).trunc();
-                self.parts[0] += a;
-                self.parts[1] += b;
-                self.parts[2] += c;
+                let parts = split(x * scale, |c| c, f64::trunc);
+                for (s, p) in self.parts.iter_mut().zip(parts) {
+                    *s += p;
+                }
                 self.pending += 1;
                 if self.pending >= FLUSH {
                     self.flush();
