@@ -701,15 +701,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         // The keys are spent: they hold the permuted ids meanwhile.
         crate::particles::order_runs(&self.order, &mut self.runs);
         p.permute_runs(&self.order, &self.runs, scratch, &mut self.keys);
-        let cell_of = &self.cell_of;
-        if crate::particles::few_runs(&self.runs, n) {
-            crate::particles::permuted_into(cell_of, &self.runs, &mut self.sorted_cells);
-        } else {
-            self.order
-                .par_iter()
-                .map(|&o| cell_of[o as usize])
-                .collect_into_vec(&mut self.sorted_cells);
-        }
+        crate::particles::permuted(
+            &self.cell_of,
+            &self.order,
+            &self.runs,
+            &mut self.sorted_cells,
+        );
         std::mem::swap(&mut self.cell_of, &mut self.sorted_cells);
         self.fill_ranges();
         true

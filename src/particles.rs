@@ -354,8 +354,6 @@ fn check_dimension<const D: usize>() -> Result<()> {
     }
 }
 
-/// `field[i] = field[order[i]]` through a scratch buffer, in parallel (in
-/// the current rayon pool; element-wise, so the same for any split).
 /// A run of an order: `len` destinations from `dst` take the sources
 /// from `src` (order[dst + j] = src + j).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -394,26 +392,43 @@ fn copy_runs<T: Copy>(field: &mut Vec<T>, runs: &[Run], scratch: &mut Vec<T>) {
 
 /// `src` permuted by the order whose runs are `runs`, into `out`: a copy
 /// per run.
-pub fn permuted_into<T: Copy>(src: &[T], runs: &[Run], out: &mut Vec<T>) {
+fn permuted_into<T: Copy>(src: &[T], runs: &[Run], out: &mut Vec<T>) {
     out.clear();
     for r in runs {
         out.extend_from_slice(&src[r.src as usize..(r.src + r.len) as usize]);
     }
 }
 
-/// Whether `runs` are few enough for [`permuted_into`] to beat a gather.
-pub fn few_runs(runs: &[Run], n: usize) -> bool {
-    runs.len() * FEW_RUNS <= n
+/// `out[i] = src[order[i]]`: a copy per run where `runs` (of `order`) are
+/// few, else a parallel gather.
+pub fn permuted<T: Copy + Send + Sync>(src: &[T], order: &[u32], runs: &[Run], out: &mut Vec<T>) {
+    if few_runs(runs, order.len()) {
+        permuted_into(src, runs, out);
+    } else {
+        gathered_into(src, order, out);
+    }
 }
 
-fn gather<T: Copy + Send + Sync>(field: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
+/// `out[i] = src[order[i]]`, in parallel (in the current rayon pool;
+/// element-wise, so the same for any split).
+fn gathered_into<T: Copy + Send + Sync>(src: &[T], order: &[u32], out: &mut Vec<T>) {
     use rayon::prelude::*;
-    let src = &field[..];
     order
         .par_iter()
         .with_min_len(4096)
         .map(|&o| src[o as usize])
-        .collect_into_vec(scratch);
+        .collect_into_vec(out);
+}
+
+/// Whether `runs` are few enough for [`permuted_into`] to beat a gather.
+fn few_runs(runs: &[Run], n: usize) -> bool {
+    runs.len() * FEW_RUNS <= n
+}
+
+/// `field[i] = field[order[i]]` through a scratch buffer, in parallel (in
+/// the current rayon pool; element-wise, so the same for any split).
+fn gather<T: Copy + Send + Sync>(field: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
+    gathered_into(field, order, scratch);
     std::mem::swap(field, scratch);
 }
 

@@ -48,10 +48,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             t[3 + D] = m * u[i].to_f64();
             t
         };
+        // Four values of a field from i, as f64.
+        let get = |f: &[T], i: usize| {
+            f64x4::from(std::array::from_fn::<f64, 4, _>(|l| f[i + l].to_f64()))
+        };
         // The same terms for particles i..i + 4 (each lane as `terms`).
         let terms4 = |i: usize| -> [f64x4; SLOTS] {
-            let get =
-                |f: &[T]| f64x4::from(std::array::from_fn::<f64, 4, _>(|l| f[i + l].to_f64()));
+            let get = |f: &[T]| get(f, i);
             let mut t = [f64x4::splat(0.0); SLOTS];
             let m = get(&p.mass);
             t[0] = m;
@@ -84,9 +87,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let mut most = [f64x4::splat(0.0); SLOTS];
             let mut finite = [f64x4::splat(0.0).is_finite(); SLOTS];
             let mut i = r.start;
-            let get = |f: &[T], i: usize| {
-                f64x4::from(std::array::from_fn::<f64, 4, _>(|l| f[i + l].to_f64()))
-            };
             while i + 4 <= r.end {
                 canary += get(&p.h, i) + get(&p.rho, i);
                 for k in 0..D {
