@@ -19,16 +19,17 @@
 //! The limiter (Saitoh and Makino 2009): at the end of its step a particle
 //! takes no step longer than `ratio` times the shortest step among its
 //! neighbours, and a neighbour in the middle of a step longer than `ratio`
-//! times the new one is woken up: its step is cut to end at the next
-//! update, with the half kick it received for the part it will not run
-//! taken back (Durier and Dalla Vecchia 2012), so energy is not lost.
+//! times the new one is woken up: its step is cut to end at the first
+//! tick on the time line of steps `ratio` times the new one, with the half
+//! kick it received for the part it will not run taken back (Durier and
+//! Dalla Vecchia 2012), so energy is not lost.
 
 use crate::domain::Domain;
 use crate::grid::{CellGrid, Link};
 use crate::particles::Particles;
 use crate::real::Real;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// Ticks in a block: steps down to 2^-40 of the block.
 pub const TICKS: u64 = 1 << 40;
@@ -95,12 +96,26 @@ pub fn ratio_cap(step: u64, ratio: f64) -> u64 {
     step.saturating_mul(pow).min(TICKS)
 }
 
+/// `wake`'s value for a particle nobody woke up.
+pub const NOT_WOKEN: u64 = u64::MAX;
+
+/// The end of a woken particle's step: the first tick after `now` on the
+/// time line of steps `cap` long (the longest its waker allows), so it
+/// ends within `cap` of now at a tick from which it can step `cap` again
+/// (cutting it to the very next update instead would leave it aligned
+/// only to the shortest step: it would wake its own neighbours to that,
+/// and they theirs, the short steps running out through the cold gas).
+pub fn woken_end(now: u64, cap: u64) -> u64 {
+    (now / cap + 1) * cap
+}
+
 /// The limiter over the particles of `list` (whose steps end now): each
 /// takes no step longer than `ratio` times the shortest step among its
 /// neighbours (`span` holds every particle's step length, the listed ones'
 /// candidates included), written into `steps` (aligned with `list`); and
 /// `wake[j]` (and `woke`) is set for every particle j outside the list
-/// whose step is longer than `ratio` times a listed neighbour's new one. Neighbours are
+/// whose step is longer than `ratio` times a listed neighbour's new one:
+/// to the shortest such `ratio` times the new step ([`NOT_WOKEN`] if none). Neighbours are
 /// the pairs within the larger support radius (the passes' criterion).
 /// `cell_span[c]` is the (shortest, longest) span in cell c: cells that
 /// cannot change the answer are skipped without looking at their particles.
@@ -115,7 +130,7 @@ pub fn limit<T: Real, const D: usize>(
     cell_span: &[(u64, u64)],
     ratio: f64,
     steps: &mut Vec<u64>,
-    wake: &[AtomicBool],
+    wake: &[AtomicU64],
     woke: &AtomicBool,
     is_listed: impl Fn(usize) -> bool + Sync,
 ) {
@@ -146,7 +161,7 @@ pub fn limit<T: Real, const D: usize>(
                 |c| cell_span[c].1 > cap,
                 |b| {
                     if span[b] > cap && !is_listed(b) {
-                        wake[b].store(true, Ordering::Relaxed);
+                        wake[b].fetch_min(cap, Ordering::Relaxed);
                         woke.store(true, Ordering::Relaxed);
                     }
                 },

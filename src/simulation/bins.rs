@@ -5,7 +5,7 @@
 //! the particles a step updates. Apart from the global step because it
 //! keeps its own state (`block`, the particles' steps) and invariants.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -15,7 +15,7 @@ use super::pool::in_pool;
 use super::{Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
-use crate::timebins::{self, Block, TICKS};
+use crate::timebins::{self, Block, NOT_WOKEN, TICKS};
 
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// Sets the block of time bins a restored simulation is in (None:
@@ -278,7 +278,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     fn limit_steps(&mut self) {
         let n = self.particles.len();
         if self.wake.len() != n {
-            self.wake = (0..n).map(|_| AtomicBool::new(false)).collect();
+            self.wake = (0..n).map(|_| AtomicU64::new(NOT_WOKEN)).collect();
         }
         let Some(ratio) = self.config.max_step_ratio else {
             self.new_steps.clear();
@@ -380,19 +380,22 @@ impl<T: Real, const D: usize> Simulation<T, D> {
 
     /// The particles the limiter flagged, in the middle of a step that
     /// would last too long next to a neighbour's new short one: their step
-    /// is cut to end at the next update, and the part of their opening half
-    /// kick (and of the drift with it) for the time they will not run is
-    /// taken back.
+    /// is cut to end at the first tick of the time line of the longest step
+    /// their wakers allow (`timebins::woken_end`), and the part of their
+    /// opening half kick (and of the drift with it) for the time they will
+    /// not run is taken back.
     fn wake_up(&mut self, block: &Block) {
-        // The next end over all ranks: a collective, so every rank takes it.
-        let first = self.dist.is_some().then(|| self.next_end());
         if !self.woke.swap(false, Ordering::Relaxed) {
             return;
         }
-        let first = first.unwrap_or_else(|| self.next_end());
         for i in 0..self.particles.len() {
-            if self.wake[i].swap(false, Ordering::Relaxed) && self.particles.step_end[i] > first {
-                self.cut_step(block, i, first);
+            let cap = self.wake[i].swap(NOT_WOKEN, Ordering::Relaxed);
+            if cap == NOT_WOKEN {
+                continue;
+            }
+            let end = timebins::woken_end(block.tick, cap);
+            if self.particles.step_end[i] > end {
+                self.cut_step(block, i, end);
             }
         }
     }

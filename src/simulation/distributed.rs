@@ -18,6 +18,7 @@ use super::*;
 use crate::comm::{self, Comm, Wire};
 use crate::morton;
 use crate::schedule::{cell_cost, chunk_ids};
+use crate::timebins::NOT_WOKEN;
 use std::ops::Range;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -919,8 +920,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             return;
         };
         let wake = &self.wake;
-        let woken = |i: usize| wake.get(i).is_some_and(|w| w.load(Ordering::Relaxed));
-        self.wake = owned.clone().map(|i| AtomicBool::new(woken(i))).collect();
+        let cap = |i: usize| wake.get(i).map_or(NOT_WOKEN, |w| w.load(Ordering::Relaxed));
+        self.wake = owned.clone().map(|i| AtomicU64::new(cap(i))).collect();
         self.drop_ghosts();
         for i in self.updating.iter_mut() {
             *i -= owned.start as u32;
@@ -965,19 +966,20 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let wake = &self.wake;
         let got = d.exchange_with(|_, _, received, out| {
             for (j, &at) in received.iter().enumerate() {
-                let woken = wake
+                let cap = wake
                     .get(at as usize)
-                    .is_some_and(|w| w.swap(false, Ordering::Relaxed));
-                if woken {
+                    .map_or(NOT_WOKEN, |w| w.swap(NOT_WOKEN, Ordering::Relaxed));
+                if cap != NOT_WOKEN {
                     (j as u64).put(out);
+                    cap.put(out);
                 }
             }
         });
         for (r, m) in got.iter().enumerate() {
             if r != me {
-                for j in comm::get_all::<u64>(m) {
-                    let i = owned.start + d.send[r][j as usize] as usize;
-                    self.wake[i].store(true, Ordering::Relaxed);
+                for w in comm::get_all::<u64>(m).chunks_exact(2) {
+                    let i = owned.start + d.send[r][w[0] as usize] as usize;
+                    self.wake[i].fetch_min(w[1], Ordering::Relaxed);
                     self.woke.store(true, Ordering::Relaxed);
                 }
             }

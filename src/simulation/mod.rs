@@ -34,7 +34,7 @@ use crate::kernel::unit_ball_volume;
 use crate::particles::Particles;
 use crate::real::Real;
 use crate::timebins::Block;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicU64};
 
 use h_solve::density_slots;
 use pool::{thread_pool, Pool};
@@ -155,8 +155,9 @@ pub struct Simulation<T: Real, const D: usize> {
     cell_span: Vec<(u64, u64)>,
     /// Whether the limiter woke any particle up.
     woke: AtomicBool,
-    /// Per particle, whether the limiter woke it up.
-    wake: Vec<AtomicBool>,
+    /// Per particle, the longest step a waker allows it (the limiter's
+    /// wake-ups; `timebins::NOT_WOKEN` if none).
+    wake: Vec<AtomicU64>,
     /// Per updated particle, its next step (the limiter's output).
     new_steps: Vec<u64>,
     /// Per updated particle, values of the viscosity switch.

@@ -305,9 +305,10 @@ fn shortest_neighbour_step(p: &Particles<f64, 2>, a: usize) -> (u64, usize) {
 
 /// One kind of limiter violation: a's step longer than 4 times that of
 /// its neighbour b with the shortest step, classified by (a's step began
-/// at this tick, a's step ends at the next update, b's step began at this
-/// tick, a's and b's steps began at the same tick, b's step ends at the
-/// next update); the value is (count, worst ratio).
+/// at this tick, a's step ends within 4 of b's steps from b's start (a was
+/// woken in time), b's step began at this tick, a's and b's steps began at
+/// the same tick, b was woken (its step cut) and ends before a); the value
+/// is (count, worst ratio).
 type Kinds = std::collections::BTreeMap<(bool, bool, bool, bool, bool), (usize, f64)>;
 
 /// What the cold-particle run measured.
@@ -361,6 +362,16 @@ fn cold_run() -> ColdRun {
     let block = sim.block.expect("a block is open");
     let i = idx(&sim);
     let first_step = sim.particles.step_end[i] - sim.particles.step_begin[i];
+    // Each particle's step at the last sub-step, and those woken since
+    // their step began (by id: the sort moves them).
+    let steps_by_id = |s: &Simulation<f64, 2>| -> std::collections::HashMap<u64, (u64, u64)> {
+        let p = &s.particles;
+        (0..p.len())
+            .map(|i| (p.id[i], (p.step_begin[i], p.step_end[i])))
+            .collect()
+    };
+    let mut last = steps_by_id(&sim);
+    let mut cut = std::collections::HashSet::new();
     let mut r = ColdRun {
         id,
         x0,
@@ -402,7 +413,19 @@ fn cold_run() -> ColdRun {
         }
         r.shortest_own = r.shortest_own.min(step);
         let now = block.tick;
-        let next = p.step_end.iter().copied().min().unwrap();
+        let steps = steps_by_id(&sim);
+        for (id, &(begin, end)) in &steps {
+            match last.get(id) {
+                Some(&(b0, e0)) if b0 == begin && end < e0 => {
+                    cut.insert(*id);
+                }
+                Some(&(b0, _)) if b0 != begin => {
+                    cut.remove(id);
+                }
+                _ => {}
+            }
+        }
+        last = steps;
         for a in (0..p.len()).step_by(16).chain([i]) {
             let s = p.step_end[a] - p.step_begin[a];
             let (ngb, b) = shortest_neighbour_step(p, a);
@@ -416,10 +439,10 @@ fn cold_run() -> ColdRun {
                 }
                 let key = (
                     p.step_begin[a] == now,
-                    p.step_end[a] == next,
+                    p.step_end[a] <= p.step_begin[b] + 4 * ngb,
                     p.step_begin[b] == now,
                     p.step_begin[a] == p.step_begin[b],
-                    p.step_end[b] == next,
+                    cut.contains(&p.id[b]) && p.step_end[b] < p.step_end[a],
                 );
                 let e = r.kinds.entry(key).or_insert((0, 0.0));
                 e.0 += 1;
@@ -463,8 +486,8 @@ fn report_cold(r: &ColdRun) {
         "limiter invariant",
         format!(
             "{} checks, {} with a step > 4 x the shortest neighbour's (worst ratio {}); \
-             tracked particle at t = [{}]; by kind (a began now, a ends at the next update, \
-             b began now, a and b began together, b ends at the next update) -> (count, worst ratio): {:?}",
+             tracked particle at t = [{}]; by kind (a began now, a woken in time, b began now, \
+             a and b began together, b woken and ends before a) -> (count, worst ratio): {:?}",
             r.checks,
             r.violations,
             r.worst_ratio,
@@ -482,7 +505,7 @@ fn report_cold(r: &ColdRun) {
 /// step began now takes no step longer than 4 times that of a neighbour in
 /// the middle of its step, and a particle in the middle of a step longer
 /// than 4 times that of a neighbour which began now is woken (its step
-/// ends at the next update).
+/// ends within 4 of the neighbour's steps).
 #[test]
 fn cold_particle_woken_before_shock() {
     let r = cold_run();
@@ -526,36 +549,37 @@ fn cold_particle_woken_before_shock() {
         "the shock did not compress it: rho = {}",
         r.final_rho
     );
-    for (&(a_now, a_next, b_now, together, b_next), &(count, worst)) in &r.kinds {
+    for (&(a_now, a_woken, b_now, together, b_woken), &(count, worst)) in &r.kinds {
         assert!(
             !a_now || b_now,
             "{count} particles took a new step longer than 4 x a neighbour's in the middle of its \
              step (worst ratio {worst})"
         );
         assert!(
-            a_now || a_next || !b_now,
+            a_now || a_woken || !b_now,
             "{count} particles not woken by a neighbour's new step 4 x shorter (worst ratio \
              {worst})"
         );
-        // What remains: a woken (its step ends at the next update); b
-        // woken (its cut step ends at the next update, where it is limited
-        // again and wakes a if need be); or a and b limited in the same
-        // update against each other's candidate steps (see
+        // What remains: a woken (its step ends within 4 of b's steps); b
+        // woken (its cut step ends before a's, where it is limited again
+        // and wakes a if need be); or a and b limited in the same update
+        // against each other's candidate steps (see
         // `limiter_invariant_after_every_step`).
         assert!(
-            a_next || b_next || together,
+            a_woken || b_woken || together,
             "{count} violations (worst ratio {worst}) neither woken nor from a common update: \
              kind {:?}",
-            (a_now, a_next, b_now, together, b_next)
+            (a_now, a_woken, b_now, together, b_woken)
         );
     }
 }
 
 /// The limiter's invariant after every sub-step (`cold_run`): a sampled
 /// particle's step is at most 4 times the shortest step among its
-/// neighbours, unless one of the two was woken up and its step ends at the
-/// next update (the woken one's cut step, or the long one's remaining part,
-/// is then no longer than the short one's). Particles updated at the same
+/// neighbours, unless one of the two was woken up: the long one ends
+/// within 4 of the short one's steps from its start, or the short one's
+/// step was cut and ends first (it is limited again there and wakes the
+/// long one if need be). Particles updated at the same
 /// tick are limited against each other's final steps (the limiter iterates
 /// to a fixed point), so no violation may come from a common update.
 #[test]
@@ -565,12 +589,12 @@ fn limiter_invariant_after_every_step() {
     let unexplained: Vec<_> = r
         .kinds
         .iter()
-        .filter(|(&(_, a_next, _, _, b_next), _)| !(a_next || b_next))
+        .filter(|(&(_, a_woken, _, _, b_woken), _)| !(a_woken || b_woken))
         .collect();
     assert!(
         unexplained.is_empty(),
         "limiter invariant broken without a wake-up in {} of {} checks; by kind (a began now, \
-         a ends next, b began now, together, b ends next) -> (count, worst ratio): {:?}",
+         a woken, b began now, together, b woken) -> (count, worst ratio): {:?}",
         unexplained.iter().map(|(_, (c, _))| c).sum::<usize>(),
         r.checks,
         unexplained
@@ -653,9 +677,22 @@ fn resume_with_bins_bitwise() {
     )
     .unwrap();
     // A block that does not fit the particles is refused, naming one.
-    let mut wrong = block;
-    wrong.tick = sim.particles.step_end.iter().copied().max().unwrap();
-    wrong.start = sim.time - wrong.tick as f64 * wrong.tick_len();
+    // A block placing now at the end of some particle's step (so its step
+    // is over), whose time there rounds to the simulation's.
+    let mut ends: Vec<u64> = sim.particles.step_end.clone();
+    ends.sort_unstable();
+    let wrong = ends
+        .iter()
+        .rev()
+        .filter(|&&e| e < TICKS && e != block.tick)
+        .map(|&tick| {
+            let mut b = block;
+            b.tick = tick;
+            b.start = sim.time - tick as f64 * b.tick_len();
+            b
+        })
+        .find(|b| b.time_at(b.tick) == sim.time)
+        .expect("a tick at which the time rounds back");
     match resumed.set_block(Some(wrong)) {
         Err(simd_sph::Error::InvalidValue { field, .. }) => assert_eq!(field, "step_end"),
         Err(e) => panic!("refused {wrong:?} for another reason: {e}"),
