@@ -261,39 +261,56 @@ pub fn drift<T: Real, const D: usize>(
     let dt = T::from_f64((to - from) as f64 * tick);
     let (one, half, fifth) = (T::from_f64(1.0), T::from_f64(0.5), T::from_f64(0.2));
     let d = T::from_f64(D as f64);
+    // In pieces of MIN_LEN, each a plain loop over slices (which the
+    // compiler vectorises; the operations per particle are the same).
     // Time from the middle of each particle's step to `to`, once.
-    (begin.par_iter(), end.par_iter())
-        .into_par_iter()
-        .with_min_len(MIN_LEN)
-        .map(|(&b, &e)| T::from_f64((to as f64 - 0.5 * (b as f64 + e as f64)) * tick))
-        .collect_into_vec(since_mid);
-    let since_mid = &since_mid[..];
+    since_mid.resize(begin.len(), one);
     (
-        (rho.par_iter_mut(), h.par_iter_mut(), drho_dt.par_iter()),
-        (u_pred.par_iter_mut(), u.par_iter(), du_dt.par_iter()),
-        since_mid.par_iter(),
+        since_mid.par_chunks_mut(MIN_LEN),
+        begin.par_chunks(MIN_LEN),
+        end.par_chunks(MIN_LEN),
     )
         .into_par_iter()
-        .with_min_len(MIN_LEN)
-        .for_each(|((rho, h, &drho), (up, &u, &du), &s)| {
-            // Per dimension, clamped as the global step's first guess of h;
-            // exp to second order (w is small: the step is a Courant step).
-            let w = (dt * drho / (d * *rho)).max(-fifth).min(fifth);
-            *rho *= one + d * w * (one + half * d * w);
-            *h *= one - w * (one - half * w);
-            *up = u + du * s;
+        .for_each(|(s, b, e)| {
+            for ((s, &b), &e) in s.iter_mut().zip(b).zip(e) {
+                *s = T::from_f64((to as f64 - 0.5 * (b as f64 + e as f64)) * tick);
+            }
+        });
+    let since_mid = &since_mid[..];
+    (
+        (rho.par_chunks_mut(MIN_LEN), h.par_chunks_mut(MIN_LEN)),
+        (u_pred.par_chunks_mut(MIN_LEN), u.par_chunks(MIN_LEN)),
+        (du_dt.par_chunks(MIN_LEN), drho_dt.par_chunks(MIN_LEN)),
+        since_mid.par_chunks(MIN_LEN),
+    )
+        .into_par_iter()
+        .for_each(|((rho, h), (up, u), (du, drho), s)| {
+            for (rho, (h, &drho)) in rho.iter_mut().zip(h.iter_mut().zip(drho)) {
+                // Per dimension, clamped as the global step's first guess
+                // of h; exp to second order (w is small: the step is a
+                // Courant step).
+                let w = (dt * drho / (d * *rho)).max(-fifth).min(fifth);
+                *rho *= one + d * w * (one + half * d * w);
+                *h *= one - w * (one - half * w);
+            }
+            for (up, ((&u, &du), &s)) in up.iter_mut().zip(u.iter().zip(du).zip(s)) {
+                *up = u + du * s;
+            }
         });
     for k in 0..D {
         (
-            pos[k].par_iter_mut(),
-            vel_pred[k].par_iter_mut(),
-            (vel[k].par_iter(), acc[k].par_iter(), since_mid.par_iter()),
+            (pos[k].par_chunks_mut(MIN_LEN), vel_pred[k].par_chunks_mut(MIN_LEN)),
+            (vel[k].par_chunks(MIN_LEN), acc[k].par_chunks(MIN_LEN)),
+            since_mid.par_chunks(MIN_LEN),
         )
             .into_par_iter()
-            .with_min_len(MIN_LEN)
-            .for_each(|(x, vp, (&v, &a, &s))| {
-                *x = domain.wrap(k, *x + v * dt);
-                *vp = v + a * s;
+            .for_each(|((x, vp), (v, a), s)| {
+                for (x, &v) in x.iter_mut().zip(v) {
+                    *x = domain.wrap(k, *x + v * dt);
+                }
+                for (vp, ((&v, &a), &s)) in vp.iter_mut().zip(v.iter().zip(a).zip(s)) {
+                    *vp = v + a * s;
+                }
             });
     }
 }
