@@ -656,22 +656,42 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     pub fn sort_and_fill(&mut self, p: &mut Particles<T, D>, scratch: &mut Vec<T>) -> bool {
         // Keys and cells of every particle, in parallel (element-wise, so
         // the same for any thread count; runs in the caller's rayon pool).
+        // In pieces of PIECE particles, each a plain loop.
+        const PIECE: usize = 4096;
         let n = p.len();
-        let mut keys = std::mem::take(&mut self.keys);
         // The cells before, to tell whether anything moved.
         std::mem::swap(&mut self.cell_of, &mut self.sorted_cells);
         let mut cells = std::mem::take(&mut self.cell_of);
-        let grid = &*self;
-        (0..n)
-            .into_par_iter()
-            .with_min_len(4096)
-            .map(|i| {
-                let c = grid.coords_of(std::array::from_fn(|a| p.pos[a][i]));
-                (morton::key(c), grid.linear(c) as u32)
-            })
-            .unzip_into_vecs(&mut keys, &mut cells);
-        self.keys = keys;
+        cells.resize(n, 0);
+        {
+            let grid = &*self;
+            let at = |i: usize| grid.coords_of(std::array::from_fn(|a| p.pos[a][i]));
+            cells
+                .par_chunks_mut(PIECE)
+                .enumerate()
+                .for_each(|(j, cells)| {
+                    for (k, c) in cells.iter_mut().enumerate() {
+                        *c = grid.linear(at(j * PIECE + k)) as u32;
+                    }
+                });
+        }
         self.cell_of = cells;
+        if self.cell_of == self.sorted_cells && !self.cell_start.is_empty() {
+            // Every particle in the cell it was sorted into: the order
+            // and the ranges stand.
+            self.same_occupied = true;
+            return false;
+        }
+        let mut keys = std::mem::take(&mut self.keys);
+        keys.resize(n, 0);
+        let grid = &*self;
+        let at = |i: usize| grid.coords_of(std::array::from_fn(|a| p.pos[a][i]));
+        keys.par_chunks_mut(PIECE).enumerate().for_each(|(j, keys)| {
+            for (k, key) in keys.iter_mut().enumerate() {
+                *key = morton::key(at(j * PIECE + k));
+            }
+        });
+        self.keys = keys;
         if self.keys.par_windows(2).all(|w| w[0] <= w[1]) {
             // Already in order (a gas that did not move across cells).
             let moved = self.cell_of != self.sorted_cells || self.cell_start.is_empty();
