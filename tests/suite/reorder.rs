@@ -358,3 +358,36 @@ fn library_field_list_is_complete() {
         assert_eq!(q.real_fields_mut().len(), fields(&mut q).len());
     }
 }
+
+/// A few particles changing cell after a sort (the time bins' usual
+/// sub-step): the grid sorts them again from its last order, which must be
+/// the order a fresh grid finds by sorting everything, in 2D and 3D.
+#[test]
+fn few_movers_merge_into_the_sorted_order() {
+    fn check<const D: usize>(seed: u64, n: usize) {
+        let domain = Domain::<f64, D>::periodic([0.0; D], [1.0; D]).unwrap();
+        let mut p = tagged::<D>(seed, n, [0.0; D], [1.0; D]);
+        let mut grid = CellGrid::<f64, D>::new(1);
+        grid.plan(&domain, &p.pos, 0.05).unwrap();
+        grid.sort_and_fill(&mut p, &mut Vec::new());
+        for round in 0..3u64 {
+            // Every 40th particle (shifted per round) jumps by a third of
+            // the box; the rest stay in their cells.
+            for i in (round as usize..n).step_by(40) {
+                for a in 0..D {
+                    let x = p.pos[a][i] + 0.33 + 0.01 * a as f64;
+                    p.pos[a][i] = domain.wrap(a, x);
+                }
+            }
+            let mut fresh_p = p.clone();
+            let mut fresh = CellGrid::<f64, D>::new(1);
+            fresh.plan(&domain, &fresh_p.pos, 0.05).unwrap();
+            fresh.sort_and_fill(&mut fresh_p, &mut Vec::new());
+            assert!(grid.sort_and_fill(&mut p, &mut Vec::new()), "nothing moved");
+            assert_eq!(p, fresh_p, "{D}D round {round}: merged order differs");
+            assert_eq!(grid.cell_of, fresh.cell_of, "{D}D round {round}: cells differ");
+        }
+    }
+    check::<2>(11, 3000);
+    check::<3>(12, 4000);
+}
