@@ -363,7 +363,7 @@ fn library_field_list_is_complete() {
 /// sub-step): the grid sorts them again from its last order, which must be
 /// the order a fresh grid finds by sorting everything, in 2D and 3D.
 #[test]
-fn few_movers_merge_into_the_sorted_order() {
+fn few_movers_sort_into_the_order_of_a_fresh_sort() {
     fn check<const D: usize>(seed: u64, n: usize) {
         let domain = Domain::<f64, D>::periodic([0.0; D], [1.0; D]).unwrap();
         let mut p = tagged::<D>(seed, n, [0.0; D], [1.0; D]);
