@@ -56,16 +56,19 @@ impl<T: Real, const D: usize> Domain<T, D> {
         if !self.periodic[axis] {
             return x;
         }
-        let l = self.length(axis);
-        let mut y = x - l * ((x - self.lo[axis]) / l).floor();
-        // Rounding can land exactly on hi; fold it onto lo.
-        if y >= self.hi[axis] {
-            y -= l;
+        wrap_into(x, self.length(axis), self.lo[axis], self.hi[axis])
+    }
+
+    /// `wrap` of every coordinate in `x` on `axis`, in one plain loop (which
+    /// the compiler vectorises; the same operations, so the same values).
+    pub fn wrap_slice(&self, axis: usize, x: &mut [T]) {
+        if !self.periodic[axis] {
+            return;
         }
-        if y < self.lo[axis] {
-            y = self.lo[axis];
+        let (l, lo, hi) = (self.length(axis), self.lo[axis], self.hi[axis]);
+        for x in x {
+            *x = wrap_into(*x, l, lo, hi);
         }
-        y
     }
 
     /// Minimum-image separation `a - b` on an axis.
@@ -78,5 +81,18 @@ impl<T: Real, const D: usize> Domain<T, D> {
         } else {
             d
         }
+    }
+}
+
+/// x mapped into [lo, hi) of a periodic axis of length l.
+#[inline(always)]
+fn wrap_into<T: Real>(x: T, l: T, lo: T, hi: T) -> T {
+    let y = x - l * ((x - lo) / l).floor();
+    // Rounding can land exactly on hi; fold it onto lo.
+    let y = if y >= hi { y - l } else { y };
+    if y < lo {
+        lo
+    } else {
+        y
     }
 }

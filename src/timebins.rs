@@ -306,8 +306,9 @@ pub fn drift<T: Real, const D: usize>(
             .into_par_iter()
             .for_each(|((x, vp), (v, a), s)| {
                 for (x, &v) in x.iter_mut().zip(v) {
-                    *x = domain.wrap(k, *x + v * dt);
+                    *x += v * dt;
                 }
+                domain.wrap_slice(k, x);
                 for (vp, ((&v, &a), &s)) in vp.iter_mut().zip(v.iter().zip(a).zip(s)) {
                     *vp = v + a * s;
                 }

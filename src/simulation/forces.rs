@@ -31,6 +31,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.stats.time_density = start.elapsed().as_secs_f64() - self.stats.time_neighbours;
         self.stats.lanes_density = std::mem::take(&mut self.engine.lane_use);
         let start = Instant::now();
+        let grad_h = self.config.grad_h;
+        if grad_h {
+            self.update_omega();
+        }
         let p = &mut self.particles;
         let eos = self.config.eos;
         let n = p.len();
@@ -48,24 +52,20 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     h_inv.par_chunks_mut(MIN_LEN),
                     p_rho2.par_chunks_mut(MIN_LEN),
                 ),
-                p.h.par_chunks(MIN_LEN),
+                (p.h.par_chunks(MIN_LEN), p.omega.par_chunks(MIN_LEN)),
             )
                 .into_par_iter()
-                .for_each(|(pr, c, (rho, u), (hi, pr2), h)| {
+                .for_each(|(pr, c, (rho, u), (hi, pr2), (h, omega))| {
                     eos.apply(rho, u, pr, c);
                     crate::force::derive(h, rho, pr, hi, pr2);
+                    if grad_h {
+                        // The grad-h form: P / (Omega rho^2), in the same pass.
+                        for (x, &o) in pr2.iter_mut().zip(omega) {
+                            *x = T::from_f64(x.to_f64() / o.to_f64());
+                        }
+                    }
                 });
         });
-        if self.config.grad_h {
-            self.update_omega();
-            let (omega, p_rho2) = (&self.particles.omega, &mut self.scratch);
-            in_pool(&self.pool, || {
-                (p_rho2.par_iter_mut(), omega.par_iter())
-                    .into_par_iter()
-                    .with_min_len(MIN_LEN)
-                    .for_each(|(x, &o)| *x = T::from_f64(x.to_f64() / o.to_f64()));
-            });
-        }
         if self.config.needs_flow() {
             self.update_strength(dt);
         }
