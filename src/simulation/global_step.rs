@@ -152,20 +152,34 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let p = &mut self.particles;
         let domain = &self.domain;
         in_pool(&self.pool, || {
+            // In pieces, each plain loops over slices (vectorised; the
+            // same operations per particle).
             for k in 0..D {
-                (p.pos[k].par_iter_mut(), p.vel_pred[k].par_iter_mut())
+                (
+                    (p.pos[k].par_chunks_mut(MIN_LEN), p.vel_pred[k].par_chunks_mut(MIN_LEN)),
+                    (p.vel[k].par_chunks(MIN_LEN), p.acc[k].par_chunks(MIN_LEN)),
+                )
                     .into_par_iter()
-                    .zip((p.vel[k].par_iter(), p.acc[k].par_iter()))
-                    .with_min_len(MIN_LEN)
-                    .for_each(|((x, vp), (&v, &a))| {
-                        *x = domain.wrap(k, *x + v * half);
-                        *vp = v + a * half;
+                    .for_each(|((x, vp), (v, a))| {
+                        for (x, &v) in x.iter_mut().zip(v) {
+                            *x += v * half;
+                        }
+                        domain.wrap_slice(k, x);
+                        for (vp, (&v, &a)) in vp.iter_mut().zip(v.iter().zip(a)) {
+                            *vp = v + a * half;
+                        }
                     });
             }
-            (p.u_pred.par_iter_mut(), p.u.par_iter(), p.du_dt.par_iter())
+            (
+                p.u_pred.par_chunks_mut(MIN_LEN),
+                (p.u.par_chunks(MIN_LEN), p.du_dt.par_chunks(MIN_LEN)),
+            )
                 .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .for_each(|(up, &u, &du)| *up = u + du * half);
+                .for_each(|(up, (u, du))| {
+                    for (up, (&u, &du)) in up.iter_mut().zip(u.iter().zip(du)) {
+                        *up = u + du * half;
+                    }
+                });
         });
         if self.config.density == DensityMethod::Continuity {
             for i in 0..p.len() {
@@ -236,10 +250,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let domain = &self.domain;
         in_pool(&self.pool, || {
             for k in 0..D {
-                (p.pos[k].par_iter_mut(), p.vel[k].par_iter())
+                (p.pos[k].par_chunks_mut(MIN_LEN), p.vel[k].par_chunks(MIN_LEN))
                     .into_par_iter()
-                    .with_min_len(MIN_LEN)
-                    .for_each(|(x, &v)| *x = domain.wrap(k, *x + v * half));
+                    .for_each(|(x, v)| {
+                        for (x, &v) in x.iter_mut().zip(v) {
+                            *x += v * half;
+                        }
+                        domain.wrap_slice(k, x);
+                    });
             }
         });
     }
