@@ -686,11 +686,13 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         keys.resize(n, 0);
         let grid = &*self;
         let at = |i: usize| grid.coords_of(std::array::from_fn(|a| p.pos[a][i]));
-        keys.par_chunks_mut(PIECE).enumerate().for_each(|(j, keys)| {
-            for (k, key) in keys.iter_mut().enumerate() {
-                *key = morton::key(at(j * PIECE + k));
-            }
-        });
+        keys.par_chunks_mut(PIECE)
+            .enumerate()
+            .for_each(|(j, keys)| {
+                for (k, key) in keys.iter_mut().enumerate() {
+                    *key = morton::key(at(j * PIECE + k));
+                }
+            });
         self.keys = keys;
         if self.keys.par_windows(2).all(|w| w[0] <= w[1]) {
             // Already in order (a gas that did not move across cells).

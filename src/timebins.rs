@@ -299,7 +299,10 @@ pub fn drift<T: Real, const D: usize>(
         });
     for k in 0..D {
         (
-            (pos[k].par_chunks_mut(MIN_LEN), vel_pred[k].par_chunks_mut(MIN_LEN)),
+            (
+                pos[k].par_chunks_mut(MIN_LEN),
+                vel_pred[k].par_chunks_mut(MIN_LEN),
+            ),
             (vel[k].par_chunks(MIN_LEN), acc[k].par_chunks(MIN_LEN)),
             since_mid.par_chunks(MIN_LEN),
         )

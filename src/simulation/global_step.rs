@@ -156,7 +156,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             // same operations per particle).
             for k in 0..D {
                 (
-                    (p.pos[k].par_chunks_mut(MIN_LEN), p.vel_pred[k].par_chunks_mut(MIN_LEN)),
+                    (
+                        p.pos[k].par_chunks_mut(MIN_LEN),
+                        p.vel_pred[k].par_chunks_mut(MIN_LEN),
+                    ),
                     (p.vel[k].par_chunks(MIN_LEN), p.acc[k].par_chunks(MIN_LEN)),
                 )
                     .into_par_iter()
@@ -250,7 +253,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let domain = &self.domain;
         in_pool(&self.pool, || {
             for k in 0..D {
-                (p.pos[k].par_chunks_mut(MIN_LEN), p.vel[k].par_chunks(MIN_LEN))
+                (
+                    p.pos[k].par_chunks_mut(MIN_LEN),
+                    p.vel[k].par_chunks(MIN_LEN),
+                )
                     .into_par_iter()
                     .for_each(|(x, v)| {
                         for (x, &v) in x.iter_mut().zip(v) {

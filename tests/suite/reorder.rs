@@ -385,7 +385,10 @@ fn few_movers_sort_into_the_order_of_a_fresh_sort() {
             fresh.sort_and_fill(&mut fresh_p, &mut Vec::new());
             assert!(grid.sort_and_fill(&mut p, &mut Vec::new()), "nothing moved");
             assert_eq!(p, fresh_p, "{D}D round {round}: merged order differs");
-            assert_eq!(grid.cell_of, fresh.cell_of, "{D}D round {round}: cells differ");
+            assert_eq!(
+                grid.cell_of, fresh.cell_of,
+                "{D}D round {round}: cells differ"
+            );
         }
     }
     check::<2>(11, 3000);
