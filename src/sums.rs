@@ -40,7 +40,7 @@ pub fn to_fixed(x: f64, e: i32) -> i128 {
         0
     };
     if bits >> 63 == 1 {
-        -v
+        v.wrapping_neg()
     } else {
         v
     }
@@ -143,7 +143,7 @@ impl FixedSum {
                     self.flush();
                 }
             }
-            _ => self.total += to_fixed(x, self.e),
+            _ => self.total = self.total.wrapping_add(to_fixed(x, self.e)),
         }
     }
 
@@ -154,7 +154,10 @@ impl FixedSum {
         }
         self.lanes = [f64x4::splat(0.0); 3];
         let [a, b, c] = self.parts;
-        self.total += ((a as i64 as i128) << 62) + ((b as i64 as i128) << 31) + c as i64 as i128;
+        let part = ((a as i64 as i128) << 62) + ((b as i64 as i128) << 31) + c as i64 as i128;
+        // Wrapping: exact for terms in range (the sums' bound), and no
+        // panic for a sum in a unit too small, which is then not used.
+        self.total = self.total.wrapping_add(part);
         self.parts = [0.0; 3];
         self.pending = 0;
     }
@@ -164,7 +167,7 @@ impl FixedSum {
         debug_assert_eq!(self.e, other.e);
         self.flush();
         other.flush();
-        self.total += other.total;
+        self.total = self.total.wrapping_add(other.total);
         self
     }
 

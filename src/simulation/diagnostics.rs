@@ -10,6 +10,7 @@ use super::{Diagnostics, Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
 use crate::sums::FixedSum;
+use std::sync::atomic::Ordering;
 use wide::f64x4;
 
 impl<T: Real, const D: usize> Simulation<T, D> {
@@ -74,18 +75,31 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // time) whose accumulators stay in registers.
         let pieces = n.div_ceil(MIN_LEN);
         let piece = |j: usize| j * MIN_LEN..((j + 1) * MIN_LEN).min(n);
-        // Two passes: the largest term of every slot, then the sums in a
-        // unit below it (crate::sums): exact integer sums, so their bits do
-        // not depend on the order of the particles or on how many ranks
-        // hold them.
+        // The sums are in a unit below the largest term of their slot
+        // (crate::sums): exact integer sums, so their bits do not depend on
+        // the order of the particles or on how many ranks hold them.
+        // One pass gives the canary, the largest term of every slot and
+        // the sums in the units of the last diagnostics (the largest terms
+        // change little from step to step). Where the units the maxima
+        // call for are those, the sums stand: the same integers as a pass
+        // in those units; else a second pass sums in the right ones.
+        let hint: [i32; SLOTS] =
+            std::array::from_fn(|k| self.diag_units[k].load(Ordering::Relaxed));
+        // (Before the first diagnostics there are no units to try: any
+        // unit will do for a pass whose sums are then not used.)
+        let empty_in = |units: [i32; SLOTS]| -> [FixedSum; SLOTS] {
+            units.map(|e| FixedSum::new(if e == i32::MIN { 0 } else { e }))
+        };
         // In parallel: maxima and integer sums combine exactly in any
         // order (the canary only has to stay finite). A slot with a term
         // that is not finite has the maximum NaN.
-        let first = |j: usize| -> (f64, [f64; SLOTS]) {
+        type Piece = (f64, [f64; SLOTS], [FixedSum; SLOTS]);
+        let first = |j: usize| -> Piece {
             let r = piece(j);
             let mut canary = f64x4::splat(0.0);
             let mut most = [f64x4::splat(0.0); SLOTS];
             let mut finite = [f64x4::splat(0.0).is_finite(); SLOTS];
+            let mut sums = empty_in(hint);
             let mut i = r.start;
             while i + 4 <= r.end {
                 canary += get(&p.h, i) + get(&p.rho, i);
@@ -95,6 +109,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 for (k, t) in terms4(i).into_iter().enumerate() {
                     most[k] = most[k].max(t.abs());
                     finite[k] &= t.is_finite();
+                    sums[k].add_lanes(t);
                 }
                 i += 4;
             }
@@ -111,17 +126,25 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 for k in 0..D {
                     c += p.pos[k][i].to_f64();
                 }
-                for (m, t) in m.iter_mut().zip(terms(i)) {
+                for ((m, s), t) in m.iter_mut().zip(&mut sums).zip(terms(i)) {
                     *m = if m.is_nan() || !t.is_finite() {
                         f64::NAN
                     } else {
                         m.max(t.abs())
                     };
+                    s.add(t);
                 }
             }
-            (c, m)
+            (c, m, sums)
         };
-        let larger = |a: (f64, [f64; SLOTS]), b: (f64, [f64; SLOTS])| {
+        let merge = |a: [FixedSum; SLOTS], b: [FixedSum; SLOTS]| {
+            let mut m = a;
+            for (m, (a, b)) in m.iter_mut().zip(a.into_iter().zip(b)) {
+                *m = a.merge(b);
+            }
+            m
+        };
+        let larger = |a: Piece, b: Piece| {
             let mut m = a.1;
             for (x, y) in m.iter_mut().zip(b.1) {
                 // NaN (a non-finite term) wins.
@@ -131,13 +154,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     x.max(y)
                 };
             }
-            (a.0 + b.0, m)
+            (a.0 + b.0, m, merge(a.2, b.2))
         };
-        let (mut canary, mut max) = in_pool(&self.pool, || {
+        let (mut canary, mut max, hinted) = in_pool(&self.pool, || {
             (0..pieces)
                 .into_par_iter()
                 .map(first)
-                .reduce(|| (0.0, [0.0; SLOTS]), larger)
+                .reduce(|| (0.0, [0.0; SLOTS], empty_in(hint)), larger)
         });
         let comm = self.comm();
         if let Some(c) = comm {
@@ -149,38 +172,37 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             };
         }
         let unit = max.map(crate::sums::unit_exponent);
-        let empty: [FixedSum; SLOTS] = unit.map(FixedSum::new);
-        let sums = in_pool(&self.pool, || {
-            (0..pieces)
-                .into_par_iter()
-                .map(|j| {
-                    let r = piece(j);
-                    let mut s = empty;
-                    let mut i = r.start;
-                    while i + 4 <= r.end {
-                        for (s, t) in s.iter_mut().zip(terms4(i)) {
-                            s.add_lanes(t);
+        // The maxima are the same on every rank: so is this choice.
+        let sums = if unit == hint {
+            hinted
+        } else {
+            for (u, &e) in self.diag_units.iter().zip(&unit) {
+                u.store(e, Ordering::Relaxed);
+            }
+            let empty = empty_in(unit);
+            in_pool(&self.pool, || {
+                (0..pieces)
+                    .into_par_iter()
+                    .map(|j| {
+                        let r = piece(j);
+                        let mut s = empty;
+                        let mut i = r.start;
+                        while i + 4 <= r.end {
+                            for (s, t) in s.iter_mut().zip(terms4(i)) {
+                                s.add_lanes(t);
+                            }
+                            i += 4;
                         }
-                        i += 4;
-                    }
-                    for i in i..r.end {
-                        for (s, t) in s.iter_mut().zip(terms(i)) {
-                            s.add(t);
+                        for i in i..r.end {
+                            for (s, t) in s.iter_mut().zip(terms(i)) {
+                                s.add(t);
+                            }
                         }
-                    }
-                    s
-                })
-                .reduce(
-                    || empty,
-                    |a, b| {
-                        let mut m = a;
-                        for (m, (a, b)) in m.iter_mut().zip(a.into_iter().zip(b)) {
-                            *m = a.merge(b);
-                        }
-                        m
-                    },
-                )
-        });
+                        s
+                    })
+                    .reduce(|| empty, merge)
+            })
+        };
         let mut fixed: [i128; SLOTS] = sums.map(FixedSum::fixed);
         if let Some(c) = comm {
             let all = crate::comm::gather_values(c, &fixed);

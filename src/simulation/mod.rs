@@ -34,7 +34,7 @@ use crate::kernel::unit_ball_volume;
 use crate::particles::Particles;
 use crate::real::Real;
 use crate::timebins::Block;
-use std::sync::atomic::{AtomicBool, AtomicU64};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64};
 
 use h_solve::density_slots;
 use pool::{thread_pool, Pool};
@@ -155,6 +155,9 @@ pub struct Simulation<T: Real, const D: usize> {
     cell_span: Vec<(u64, u64)>,
     /// Whether the limiter woke any particle up.
     woke: AtomicBool,
+    /// The units of the last diagnostics' sums (`diagnostics_and_canary`
+    /// tries them first; `i32::MIN`: none yet).
+    diag_units: [AtomicI32; 7],
     /// Per particle, the longest step a waker allows it (the limiter's
     /// wake-ups; `timebins::NOT_WOKEN` if none).
     wake: Vec<AtomicU64>,
@@ -460,6 +463,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             per_particle: Vec::new(),
             wake: Vec::new(),
             woke: AtomicBool::new(false),
+            diag_units: std::array::from_fn(|_| AtomicI32::new(i32::MIN)),
             new_steps: Vec::new(),
             switched: Vec::new(),
             external: None,

@@ -106,3 +106,82 @@ fn twenty_steps_do_not_depend_on_threads() {
     let other = run::<f64, 2>(32, false, 2);
     crate::common::assert_bitwise("2D f64 scalar, 2 threads", &other.particles, &one.particles);
 }
+
+/// The diagnostics try the units of the last ones first: their sums must
+/// be the bits a fresh simulation (no units yet) gets, whether the units
+/// still fit (one pass) or the values moved out of them (two passes).
+#[test]
+fn diagnostics_do_not_depend_on_the_last_ones() {
+    let setup = simd_sph::ic::sedov::<f64, 2>(24, 1.0, 1.0, 5.0 / 3.0).unwrap();
+    let mut sim = simd_sph::Simulation::new(
+        setup.particles,
+        setup.domain,
+        simd_sph::Config::new(2, 5.0 / 3.0),
+    )
+    .unwrap();
+    for _ in 0..3 {
+        sim.step().unwrap();
+    }
+    let bits = |d: &simd_sph::Diagnostics<2>| {
+        [
+            d.mass,
+            d.momentum[0],
+            d.momentum[1],
+            d.momentum_scale,
+            d.kinetic,
+            d.thermal,
+        ]
+        .map(f64::to_bits)
+    };
+    let fresh = |s: &simd_sph::Simulation<f64, 2>| {
+        let f = simd_sph::Simulation::restore(
+            s.particles.clone(),
+            s.domain,
+            s.config.clone(),
+            s.time,
+            s.steps,
+            s.next_dt,
+        )
+        .unwrap();
+        bits(&f.diagnostics())
+    };
+    // And the sums are the sums (plain f64 sums, to round-off).
+    let near = |s: &simd_sph::Simulation<f64, 2>, d: &simd_sph::Diagnostics<2>| {
+        assert!(
+            s.block.is_none(),
+            "a global step: v and u are everybody's now"
+        );
+        let p = &s.particles;
+        let (mut m, mut ke, mut th) = (0.0, 0.0, 0.0);
+        for i in 0..p.len() {
+            m += p.mass[i];
+            ke += 0.5 * p.mass[i] * (p.vel[0][i].powi(2) + p.vel[1][i].powi(2));
+            th += p.mass[i] * p.u[i];
+        }
+        for (what, got, want) in [
+            ("mass", d.mass, m),
+            ("kinetic", d.kinetic, ke),
+            ("thermal", d.thermal, th),
+        ] {
+            assert!(
+                (got - want).abs() <= 1e-12 * want.abs(),
+                "{what}: {got} against {want}"
+            );
+        }
+    };
+    let first = sim.diagnostics();
+    near(&sim, &first);
+    assert_eq!(bits(&first), fresh(&sim), "first diagnostics");
+    // The same values again: the units fit.
+    assert_eq!(bits(&sim.diagnostics()), fresh(&sim), "units kept");
+    // Velocities 40 times larger, u 40 times smaller: other units.
+    for k in 0..2 {
+        sim.particles.vel[k].iter_mut().for_each(|v| *v *= 40.0);
+    }
+    sim.particles.u.iter_mut().for_each(|u| *u /= 40.0);
+    let moved = sim.diagnostics();
+    near(&sim, &moved);
+    assert_ne!(bits(&moved), bits(&first), "the change changed nothing");
+    assert_eq!(bits(&moved), fresh(&sim), "units renewed");
+    assert_eq!(bits(&sim.diagnostics()), fresh(&sim), "renewed units kept");
+}
