@@ -667,15 +667,7 @@ fn resume_with_bins_bitwise() {
     }
     let block = sim.block.expect("the checkpoint is mid-block");
     assert!(block.tick > 0 && block.tick < TICKS);
-    let mut resumed = Simulation::restore(
-        sim.particles.clone(),
-        sim.domain,
-        sim.config.clone(),
-        sim.time,
-        sim.steps,
-        sim.next_dt,
-    )
-    .unwrap();
+    let mut resumed = common::restored(&sim);
     // A block that does not fit the particles is refused, naming one.
     // A block placing now at the end of some particle's step (so its step
     // is over), whose time there rounds to the simulation's.

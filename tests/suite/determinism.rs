@@ -134,15 +134,7 @@ fn diagnostics_do_not_depend_on_the_last_ones() {
         .map(f64::to_bits)
     };
     let fresh = |s: &simd_sph::Simulation<f64, 2>| {
-        let f = simd_sph::Simulation::restore(
-            s.particles.clone(),
-            s.domain,
-            s.config.clone(),
-            s.time,
-            s.steps,
-            s.next_dt,
-        )
-        .unwrap();
+        let f = crate::common::restored(s);
         bits(&f.diagnostics())
     };
     // And the sums are the sums (plain f64 sums, to round-off).

@@ -5,7 +5,7 @@
 #![allow(dead_code)]
 
 use simd_sph::ic::{lattice_points, Lattice, SplitMix64};
-use simd_sph::{Domain, Particles, Real};
+use simd_sph::{Domain, Particles, Real, Simulation};
 
 mod exact;
 pub use exact::{peak, radial_profile, Tube};
@@ -195,4 +195,18 @@ pub fn assert_bitwise<T: Real, const D: usize>(
             );
         }
     }
+}
+
+/// A new simulation from `sim`'s particles and state (`Simulation::restore`,
+/// as a resume from a checkpoint builds it; the block is not set).
+pub fn restored<T: Real, const D: usize>(sim: &Simulation<T, D>) -> Simulation<T, D> {
+    Simulation::restore(
+        sim.particles.clone(),
+        sim.domain,
+        sim.config.clone(),
+        sim.time,
+        sim.steps,
+        sim.next_dt,
+    )
+    .unwrap()
 }
