@@ -816,7 +816,7 @@ fn merge_targets<T: Real, const D: usize>(grid: &CellGrid<T, D>, targets: &mut V
 /// order (keys one apart).
 #[inline]
 fn follows<T: Real, const D: usize>(grid: &CellGrid<T, D>, a: usize, b: usize) -> bool {
-    let key = |i: usize| crate::morton::key(grid.coords(grid.cell_of[i] as usize));
+    let key = |i: usize| grid.key_of(grid.cell_of[i] as usize);
     key(a) + 1 == key(b)
 }
 

@@ -97,6 +97,10 @@ pub struct CellGrid<T: Real, const D: usize> {
     pub occupied: Vec<u32>,
     /// Linear cell index of every particle, in the sorted order.
     pub cell_of: Vec<u32>,
+    /// The Morton key of every linear cell (set by `plan`): the sort's keys
+    /// and the engine's test of cells that follow each other, a load
+    /// instead of a division and a bit spread per use.
+    cell_key: Vec<u64>,
     keys: Vec<u64>,
     pairs: Vec<(u64, u32)>,
     order: Vec<u32>,
@@ -147,6 +151,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             generation: 0,
             full_built: false,
             cell_of: Vec::new(),
+            cell_key: Vec::new(),
             keys: Vec::new(),
             pairs: Vec::new(),
             order: Vec::new(),
@@ -279,6 +284,11 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
         self.levels.sort_by(f64::total_cmp);
         self.levels.dedup();
+        let total: usize = self.dims.iter().product();
+        let mut table = std::mem::take(&mut self.cell_key);
+        table.clear();
+        table.extend((0..total).map(|l| morton::key(self.coords(l))));
+        self.cell_key = table;
         Ok(())
     }
 
@@ -366,6 +376,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             l = l * self.dims[a] + c[a] as usize;
         }
         l
+    }
+
+    /// The Morton key of a linear cell index.
+    #[inline]
+    pub fn key_of(&self, cell: usize) -> u64 {
+        self.cell_key[cell]
     }
 
     /// Integer coordinates of a linear cell index.
@@ -684,13 +700,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
         let mut keys = std::mem::take(&mut self.keys);
         keys.resize(n, 0);
-        let grid = &*self;
-        let at = |i: usize| grid.coords_of(std::array::from_fn(|a| p.pos[a][i]));
+        let (cells, table) = (&self.cell_of, &self.cell_key);
         keys.par_chunks_mut(PIECE)
-            .enumerate()
-            .for_each(|(j, keys)| {
-                for (k, key) in keys.iter_mut().enumerate() {
-                    *key = morton::key(at(j * PIECE + k));
+            .zip(cells.par_chunks(PIECE))
+            .for_each(|(keys, cells)| {
+                for (key, &c) in keys.iter_mut().zip(cells) {
+                    *key = table[c as usize];
                 }
             });
         self.keys = keys;
