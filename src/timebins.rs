@@ -149,7 +149,8 @@ pub fn limit<T: Real, const D: usize>(
                 h,
                 a,
                 |c| cell_span[c].0 < shortest.get(),
-                |b| shortest.set(shortest.get().min(span[b])),
+                |b| span[b] < shortest.get(),
+                |b| shortest.set(span[b]),
             );
             let step = span[a].min(ratio_cap(shortest.get(), ratio));
             let cap = ratio_cap(step, ratio);
@@ -159,11 +160,10 @@ pub fn limit<T: Real, const D: usize>(
                 h,
                 a,
                 |c| cell_span[c].1 > cap,
+                |b| span[b] > cap && !is_listed(b),
                 |b| {
-                    if span[b] > cap && !is_listed(b) {
-                        wake[b].fetch_min(cap, Ordering::Relaxed);
-                        woke.store(true, Ordering::Relaxed);
-                    }
+                    wake[b].fetch_min(cap, Ordering::Relaxed);
+                    woke.store(true, Ordering::Relaxed);
                 },
             );
             step
@@ -187,14 +187,18 @@ pub fn cell_spans<T: Real, const D: usize>(
     }
 }
 
-/// Calls `f(b)` for every b within max(h_a, h_b) of a (a itself included),
-/// in the cells c (a's own and those linked to it) where `visit(c)`.
+/// Calls `f(b)` for every b within max(h_a, h_b) of a (a itself included)
+/// for which `wanted(b)`, in the cells c (a's own and those linked to it)
+/// where `visit(c)`. `wanted` is asked first: it is a load and a compare,
+/// the distance is not, and most particles of a visited cell are not
+/// wanted.
 fn each_neighbour<T: Real, const D: usize>(
     grid: &CellGrid<T, D>,
     pos: &[Vec<T>; D],
     h: &[T],
     a: usize,
     visit: impl Fn(usize) -> bool,
+    wanted: impl Fn(usize) -> bool,
     mut f: impl FnMut(usize),
 ) {
     let xa: [T; D] = std::array::from_fn(|k| pos[k][a]);
@@ -211,6 +215,9 @@ fn each_neighbour<T: Real, const D: usize>(
         }
         let shift = grid.shift(l.image);
         for b in grid.range(l.cell as usize) {
+            if !wanted(b) {
+                continue;
+            }
             let mut r2 = T::splat(Default::default());
             for k in 0..D {
                 let d = xa[k] - (pos[k][b] + shift[k]);
