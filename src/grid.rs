@@ -680,14 +680,29 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let mut cells = std::mem::take(&mut self.cell_of);
         cells.resize(n, 0);
         {
+            // Axis by axis over slices, so the loops vectorise: the linear
+            // index is the sum of each coordinate times its axis' stride,
+            // the coordinates as `coords_of` gives them.
             let grid = &*self;
-            let at = |i: usize| grid.coords_of(std::array::from_fn(|a| p.pos[a][i]));
+            let mut strides = [1u32; D];
+            for a in 1..D {
+                strides[a] = strides[a - 1] * grid.dims[a - 1] as u32;
+            }
             cells
                 .par_chunks_mut(PIECE)
                 .enumerate()
                 .for_each(|(j, cells)| {
-                    for (k, c) in cells.iter_mut().enumerate() {
-                        *c = grid.linear(at(j * PIECE + k)) as u32;
+                    let start = j * PIECE;
+                    for a in 0..D {
+                        let (o, inv) = (grid.origin[a], grid.inv_cell_size[a]);
+                        let top = (grid.dims[a] - 1) as f64;
+                        let xs = &p.pos[a][start..start + cells.len()];
+                        for (c, &x) in cells.iter_mut().zip(xs) {
+                            // In range after the clamp (a NaN gives 0, as
+                            // `as u32` does): the signed cast vectorises.
+                            let k = ((x - o) * inv).to_f64().floor().clamp(0.0, top) as i32 as u32;
+                            *c = if a == 0 { k } else { *c + k * strides[a] };
+                        }
                     }
                 });
         }
