@@ -384,10 +384,20 @@ pub fn order_runs(order: &[u32], runs: &mut Vec<Run>) {
     }
 }
 
-/// `field` permuted by the order whose runs are `runs`.
-fn copy_runs<T: Copy>(field: &mut Vec<T>, runs: &[Run], scratch: &mut Vec<T>) {
-    permuted_into(field, runs, scratch);
-    std::mem::swap(field, scratch);
+/// `field` permuted by the order whose runs are `runs`, in place: the runs
+/// that stay where they are at either end are left alone, and only the
+/// window between them is copied out (into `scratch`) and back (a sort
+/// after a few particles changed cell moves a short stretch).
+fn copy_runs<T: Copy>(field: &mut [T], runs: &[Run], scratch: &mut Vec<T>) {
+    let moved = |r: &Run| r.dst != r.src;
+    let (Some(first), Some(last)) = (runs.iter().position(moved), runs.iter().rposition(moved))
+    else {
+        return;
+    };
+    let lo = runs[first].dst as usize;
+    let hi = (runs[last].dst + runs[last].len) as usize;
+    permuted_into(field, &runs[first..=last], scratch);
+    field[lo..hi].copy_from_slice(scratch);
 }
 
 /// `src` permuted by the order whose runs are `runs`, into `out`: a copy
