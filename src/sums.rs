@@ -49,47 +49,45 @@ pub fn to_fixed(x: f64, e: i32) -> i128 {
 /// A sum of terms in units of 2^e, each truncated toward zero as by
 /// [`to_fixed`], with the same integer result in any order, formed mostly
 /// in float arithmetic: a term scaled to q = x 2^-e (exact, a power-of-two
-/// scaling) splits exactly into three integers below 2^31, the parts of q
-/// at 2^62, 2^31 and 1 (each remainder is exact: below the part above it
-/// and a multiple of q's last place); f64 sums of fewer than 2^22 such
-/// integers are exact, so they are moved into an i128 every
-/// [`FLUSH`] terms. No variable 128-bit shifts and no saturating
-/// float-to-int casts per term: about a third of the instructions of
-/// [`to_fixed`]. Where 2^-e is not a normal number, terms go through
-/// [`to_fixed`] itself.
+/// scaling; |q| < 2^93) splits exactly into two integers below 2^47, the
+/// parts of q at 2^47 and 1 (the remainder is exact: below 2^47 and a
+/// multiple of q's last place, which is at most 2^40); f64 sums of at
+/// most 64 such integers are below 2^53, exact, so they are moved into an
+/// i128 every [`FLUSH`] terms. No variable 128-bit shifts and no
+/// saturating float-to-int casts per term: a multiply, two truncations
+/// and a fused subtraction per four terms and part. Where 2^-e is not a
+/// normal number, terms go through [`to_fixed`] itself.
 #[derive(Debug, Clone, Copy)]
 pub struct FixedSum {
     e: i32,
     /// 2^-e when the float path applies.
     scale: Option<f64>,
-    parts: [f64; 3],
+    parts: [f64; 2],
     /// The same parts, four terms at a time ([`FixedSum::add_lanes`]).
-    lanes: [f64x4; 3],
+    lanes: [f64x4; 2],
     pending: u32,
     total: i128,
 }
 
-/// Terms per move of the float parts into the integer total.
-pub const FLUSH: u32 = 1 << 20;
+/// Terms per move of the float parts into the integer total (a part is
+/// below 2^47: 64 of them sum exactly).
+pub const FLUSH: u32 = 64;
 
-const P31: f64 = (1u64 << 31) as f64;
-const P62: f64 = (1u64 << 62) as f64;
+const P47: f64 = (1u64 << 47) as f64;
 
 use wide::f64x4;
 
-/// A term in units, q, as its three integer parts at 2^62, 2^31 and 1
-/// (see [`FixedSum`]), for one value or four lanes (`splat` a constant,
+/// A term in units, q, as its two integer parts at 2^47 and 1 (see
+/// [`FixedSum`]), for one value or four lanes (`splat` a constant,
 /// `trunc` toward zero).
 #[inline(always)]
-fn split<V>(q: V, splat: impl Fn(f64) -> V, trunc: impl Fn(V) -> V) -> [V; 3]
+fn split<V>(q: V, splat: impl Fn(f64) -> V, trunc: impl Fn(V) -> V) -> [V; 2]
 where
     V: Copy + std::ops::Mul<Output = V> + std::ops::Sub<Output = V>,
 {
-    let a = trunc(q * splat(1.0 / P62));
-    let r = q - a * splat(P62);
-    let b = trunc(r * splat(1.0 / P31));
-    let c = trunc(r - b * splat(P31));
-    [a, b, c]
+    let a = trunc(q * splat(1.0 / P47));
+    let b = trunc(q - a * splat(P47));
+    [a, b]
 }
 
 impl FixedSum {
@@ -99,8 +97,8 @@ impl FixedSum {
         FixedSum {
             e,
             scale,
-            parts: [0.0; 3],
-            lanes: [f64x4::splat(0.0); 3],
+            parts: [0.0; 2],
+            lanes: [f64x4::splat(0.0); 2],
             pending: 0,
             total: 0,
         }
@@ -148,17 +146,18 @@ impl FixedSum {
     }
 
     fn flush(&mut self) {
-        // Lane sums of integers below 2^31, fewer than 2^20 of them: exact.
-        for (p, l) in self.parts.iter_mut().zip(self.lanes) {
-            *p += l.reduce_add();
+        // Each part is a sum of integers below 2^47, at most FLUSH of them
+        // in all: below 2^53, exact (and so is this sum of the lanes').
+        let mut sums = [0i128; 2];
+        for ((s, p), l) in sums.iter_mut().zip(self.parts).zip(self.lanes) {
+            *s = p as i64 as i128 + l.reduce_add() as i64 as i128;
         }
-        self.lanes = [f64x4::splat(0.0); 3];
-        let [a, b, c] = self.parts;
-        let part = ((a as i64 as i128) << 62) + ((b as i64 as i128) << 31) + c as i64 as i128;
+        self.lanes = [f64x4::splat(0.0); 2];
+        let part = (sums[0] << 47) + sums[1];
         // Wrapping: exact for terms in range (the sums' bound), and no
         // panic for a sum in a unit too small, which is then not used.
         self.total = self.total.wrapping_add(part);
-        self.parts = [0.0; 3];
+        self.parts = [0.0; 2];
         self.pending = 0;
     }
 
