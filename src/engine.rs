@@ -1012,12 +1012,63 @@ struct ChunkScratch<T> {
 /// What one piece of a gather keeps between passes.
 #[derive(Debug, Default)]
 struct GatherScratch<T> {
-    /// The neighbour segments of the cell being visited.
-    segments: Vec<Target>,
-    /// Their j-blocks.
+    /// The j-blocks of the neighbour segments of the cell being visited.
     blocks: Vec<JBlock<T>>,
     /// The piece's lane use in the current pass.
     count: LaneUse,
+}
+
+/// The merged neighbour segments ([`link_targets`], [`merge_targets`]) of
+/// the cells the gathers visited, kept while the grid keeps its
+/// generation (its links and cell ranges): the passes of one step (the h
+/// iteration's, the refresh of the inactive neighbours, the force pass)
+/// visit the same cells, and made once they are a lookup.
+#[derive(Debug, Default)]
+struct SegmentCache {
+    /// The grid generation the segments belong to.
+    generation: u64,
+    /// Per occupied cell (position in `occupied`), its range in
+    /// `segments`; `u32::MAX` at the start where not made yet.
+    at: Vec<(u32, u32)>,
+    segments: Vec<Target>,
+    /// Scratch of one cell's segments.
+    one: Vec<Target>,
+}
+
+impl SegmentCache {
+    /// Makes the segments of every cell of `list` not made yet (for the
+    /// grid's current generation).
+    fn cover<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, list: &[u32]) {
+        if self.generation != grid.generation || self.at.len() != grid.occupied.len() {
+            self.generation = grid.generation;
+            self.at.clear();
+            self.at.resize(grid.occupied.len(), (u32::MAX, 0));
+            self.segments.clear();
+        }
+        let mut last = usize::MAX;
+        for &a in list {
+            let c = grid.cell_of[a as usize] as usize;
+            if c == last {
+                continue;
+            }
+            last = c;
+            let p = grid.occupied_pos[c] as usize;
+            if self.at[p].0 != u32::MAX {
+                continue;
+            }
+            link_targets(grid, Some(c), grid.full(p), &mut self.one);
+            merge_targets(grid, &mut self.one);
+            let start = self.segments.len() as u32;
+            self.segments.extend_from_slice(&self.one);
+            self.at[p] = (start, self.segments.len() as u32);
+        }
+    }
+
+    /// The segments of the occupied cell at position `p` (after `cover`).
+    fn of(&self, p: usize) -> &[Target] {
+        let (s, e) = self.at[p];
+        &self.segments[s as usize..e as usize]
+    }
 }
 
 /// The lane engine with its schedule and scratch buffers (reused between
@@ -1036,6 +1087,8 @@ pub struct Engine<T> {
     gather_buf: Vec<T>,
     /// Per piece of a gather.
     segments: Vec<GatherScratch<T>>,
+    /// The merged neighbour segments of the cells gathers visited.
+    visited: SegmentCache,
     /// Lane use of the lane passes since the caller last reset it.
     pub lane_use: LaneUse,
 }
@@ -1048,6 +1101,7 @@ impl<T: Real> Engine<T> {
             chunks: Vec::new(),
             gather_buf: Vec::new(),
             segments: Vec::new(),
+            visited: SegmentCache::default(),
             lane_use: LaneUse::default(),
         }
     }
@@ -1190,21 +1244,17 @@ impl<T: Real> Engine<T> {
         if self.segments.len() < pieces {
             self.segments.resize_with(pieces, Default::default);
         }
+        self.visited.cover(grid, list);
+        let visited = &self.visited;
         let piece = |list: &[u32], buf: &mut [T], scratch: &mut GatherScratch<T>| {
-            let GatherScratch {
-                segments,
-                blocks,
-                count,
-            } = scratch;
+            let GatherScratch { blocks, count } = scratch;
             *count = LaneUse::default();
             let mut cell = usize::MAX;
             let mut i = 0;
             while i < list.len() {
                 let c = grid.cell_of[list[i] as usize] as usize;
                 if c != cell {
-                    let p = grid.occupied_pos[c] as usize;
-                    link_targets(grid, Some(c), grid.full(p), segments);
-                    merge_targets(grid, segments);
+                    let segments = visited.of(grid.occupied_pos[c] as usize);
                     // How many entries of this cell follow (boxes pay for
                     // themselves over a few).
                     let same = list[i..]

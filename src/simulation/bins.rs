@@ -389,7 +389,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             return;
         }
         for i in 0..self.particles.len() {
-            let cap = self.wake[i].swap(NOT_WOKEN, Ordering::Relaxed);
+            // Plain memory (the limiter is done): no atomic swap per particle.
+            let cap = std::mem::replace(self.wake[i].get_mut(), NOT_WOKEN);
             if cap == NOT_WOKEN {
                 continue;
             }
