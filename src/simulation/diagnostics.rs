@@ -49,9 +49,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             t[3 + D] = m * u[i].to_f64();
             t
         };
-        // Four values of a field from i, as f64.
+        // Four values of a field from i, as f64 (one bounds check, so the
+        // four conversions are one vector instruction).
         let get = |f: &[T], i: usize| {
-            f64x4::from(std::array::from_fn::<f64, 4, _>(|l| f[i + l].to_f64()))
+            let four: &[T; 4] = f[i..i + 4].try_into().expect("four values");
+            f64x4::from(four.map(T::to_f64))
         };
         // The same terms for particles i..i + 4 (each lane as `terms`).
         let terms4 = |i: usize| -> [f64x4; SLOTS] {
