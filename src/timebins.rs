@@ -171,19 +171,36 @@ pub fn limit<T: Real, const D: usize>(
         .collect_into_vec(steps);
 }
 
-/// The (shortest, longest) span of each cell of `grid` (indexed by cell).
+/// The (shortest, longest) span of the cells [`limit`] looks at for the
+/// particles of `list` (their own cells and the cells linked to them;
+/// indexed by cell): the others keep what they held, which `limit` does
+/// not read. `seen` is scratch. Needs the grid's full links.
 pub fn cell_spans<T: Real, const D: usize>(
     grid: &CellGrid<T, D>,
     span: &[u64],
+    list: &[u32],
     out: &mut Vec<(u64, u64)>,
+    seen: &mut Vec<bool>,
 ) {
-    out.clear();
-    out.resize(grid.cell_start.len(), (u64::MAX, 0));
-    for &c in &grid.occupied {
-        let r = grid.range(c as usize);
-        out[c as usize] = span[r]
-            .iter()
-            .fold((u64::MAX, 0), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+    let cells = grid.cell_start.len();
+    out.resize(cells, (u64::MAX, 0));
+    seen.clear();
+    seen.resize(cells, false);
+    let mut last = usize::MAX;
+    for &a in list {
+        let c = grid.cell_of[a as usize] as usize;
+        if c == last {
+            continue;
+        }
+        last = c;
+        let p = grid.occupied_pos[c] as usize;
+        for cell in std::iter::once(c).chain(grid.full(p).iter().map(|l| l.cell as usize)) {
+            if !std::mem::replace(&mut seen[cell], true) {
+                out[cell] = span[grid.range(cell)]
+                    .iter()
+                    .fold((u64::MAX, 0), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+            }
+        }
     }
 }
 

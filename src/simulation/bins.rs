@@ -301,7 +301,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 self.ghost_values(&mut span);
                 self.span = span;
             }
-            timebins::cell_spans(&self.grid, &self.span, &mut self.cell_span);
+            timebins::cell_spans(
+                &self.grid,
+                &self.span,
+                &self.updating,
+                &mut self.cell_span,
+                &mut self.cell_seen,
+            );
             let p = &self.particles;
             let (grid, span, cell_span, list, steps, wake, woke) = (
                 &self.grid,

@@ -153,6 +153,8 @@ pub struct Simulation<T: Real, const D: usize> {
     dts: Vec<f64>,
     /// Per cell, the (shortest, longest) span of its particles.
     cell_span: Vec<(u64, u64)>,
+    /// Per cell, a flag (scratch of `timebins::cell_spans`).
+    cell_seen: Vec<bool>,
     /// Whether the limiter woke any particle up.
     woke: AtomicBool,
     /// The units of the last diagnostics' sums (`diagnostics_and_canary`
@@ -457,6 +459,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             partial: false,
             span: Vec::new(),
             cell_span: Vec::new(),
+            cell_seen: Vec::new(),
             dts: Vec::new(),
             ring: Vec::new(),
             cell_mark: Vec::new(),
