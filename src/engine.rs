@@ -1045,14 +1045,7 @@ impl SegmentCache {
             self.at.resize(grid.occupied.len(), (u32::MAX, 0));
             self.segments.clear();
         }
-        let mut last = usize::MAX;
-        for &a in list {
-            let c = grid.cell_of[a as usize] as usize;
-            if c == last {
-                continue;
-            }
-            last = c;
-            let p = grid.occupied_pos[c] as usize;
+        for (c, p) in grid.cells_of(list) {
             if self.at[p].0 != u32::MAX {
                 continue;
             }

@@ -793,6 +793,19 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
     }
 
+    /// The cells of the particles of `list` (particle indices), once per
+    /// run of entries in the same cell: (linear cell, its position in
+    /// `occupied`). A list in index order gives every cell once.
+    pub fn cells_of<'a>(&'a self, list: &'a [u32]) -> impl Iterator<Item = (usize, usize)> + 'a {
+        let mut last = usize::MAX;
+        list.iter().filter_map(move |&a| {
+            let c = self.cell_of[a as usize] as usize;
+            let new = c != last;
+            last = c;
+            new.then(|| (c, self.occupied_pos[c] as usize))
+        })
+    }
+
     /// Particle range of a cell.
     #[inline]
     pub fn range(&self, cell: usize) -> std::ops::Range<usize> {

@@ -186,14 +186,7 @@ pub fn cell_spans<T: Real, const D: usize>(
     out.resize(cells, (u64::MAX, 0));
     seen.clear();
     seen.resize(cells, false);
-    let mut last = usize::MAX;
-    for &a in list {
-        let c = grid.cell_of[a as usize] as usize;
-        if c == last {
-            continue;
-        }
-        last = c;
-        let p = grid.occupied_pos[c] as usize;
+    for (c, p) in grid.cells_of(list) {
         for cell in std::iter::once(c).chain(grid.full(p).iter().map(|l| l.cell as usize)) {
             if !std::mem::replace(&mut seen[cell], true) {
                 out[cell] = span[grid.range(cell)]
