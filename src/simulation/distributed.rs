@@ -12,7 +12,7 @@
 //! single-process order: bitwise the single-process result, for any
 //! number of ranks.
 
-use super::neighbours::{CELL_MARGIN, REACH_MARGIN};
+use super::neighbours::{cell_support, REACH_MARGIN};
 use super::pool::in_pool;
 use super::*;
 use crate::comm::{self, Comm, Wire};
@@ -457,7 +457,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     pub(super) fn rebuild_grid_distributed(&mut self) -> Result<()> {
         let start = Instant::now();
         let typical = self.check_h()?;
-        let support = T::from_f64(((8.0 * (typical * CELL_MARGIN).log2()).ceil() / 8.0).exp2());
+        let support = T::from_f64(cell_support(typical));
         let d = self.dist.as_mut().expect("a distributed run");
         let c = &*d.comm.clone();
         let p = &self.particles;

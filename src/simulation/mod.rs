@@ -134,6 +134,8 @@ pub struct Simulation<T: Real, const D: usize> {
     newton: Vec<T>,
     /// A sample of h, for the typical h that sizes the cells.
     h_sample: Vec<f64>,
+    /// The last typical h `check_h` selected (0: none yet).
+    last_typical: f64,
     /// 1/h per particle for the passes (see `Force::with_derived`).
     h_inv: Vec<T>,
     /// The particles updated in this step (all, or the active ones).
@@ -454,6 +456,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             pool,
             newton: Vec::new(),
             h_sample: Vec::new(),
+            last_typical: 0.0,
             h_inv: Vec::new(),
             updating: Vec::new(),
             partial: false,

@@ -23,10 +23,29 @@ pub(super) const CELL_MARGIN: f64 = 1.1;
 /// may grow a little during the iteration without new links.
 pub(super) const REACH_MARGIN: f64 = 1.05;
 
+/// The support the cells are sized for from a typical h: `CELL_MARGIN`
+/// times it, rounded up to a level 2^(1/8) apart, so the cells change only
+/// when the typical h has moved by a level.
+pub(super) fn cell_support(typical: f64) -> f64 {
+    ((8.0 * (typical * CELL_MARGIN).log2()).ceil() / 8.0).exp2()
+}
+
+/// Typical h that give surely the cell support `support` (away from the
+/// level's edges by far more than the rounding of `cell_support`).
+fn same_level(support: f64) -> (f64, f64) {
+    let m = (8.0 * support.log2()).round();
+    let lo = ((m - 1.0) / 8.0).exp2() / CELL_MARGIN;
+    let hi = (m / 8.0).exp2() / CELL_MARGIN;
+    (lo * (1.0 + 1e-9), hi * (1.0 - 1e-9))
+}
+
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// Checks every h (finite, positive, below half the shortest periodic
     /// box length) and returns a typical one: the `CELL_QUANTILE` of a
-    /// sample of at most 4096 h, taken at a fixed stride.
+    /// sample of at most 4096 h, taken at a fixed stride, or the last
+    /// typical h where that quantile surely has its `cell_support` (two
+    /// counts over the sample instead of a selection: the support, all
+    /// the callers use, is the same).
     pub(super) fn check_h(&mut self) -> Result<f64> {
         let local = self.check_h_local();
         let (hmax, limit) = match self.comm() {
@@ -61,8 +80,22 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
         }
         let k = ((self.h_sample.len() - 1) as f64 * CELL_QUANTILE) as usize;
+        let last = self.last_typical;
+        if last > 0.0 {
+            // The k-th smallest is in (a, b] when at most k samples are at
+            // or below a and more than k at or below b.
+            let (a, b) = same_level(cell_support(last));
+            let (below_a, below_b) = self.h_sample.iter().fold((0, 0), |(x, y), &h| {
+                (x + (h <= a) as usize, y + (h <= b) as usize)
+            });
+            if b < limit && below_a <= k && below_b > k {
+                return Ok(last);
+            }
+        }
         let (_, typical, _) = self.h_sample.select_nth_unstable_by(k, f64::total_cmp);
-        Ok((*typical).min(limit))
+        let typical = (*typical).min(limit);
+        self.last_typical = typical;
+        Ok(typical)
     }
 
     /// The checks of `check_h` on this rank's particles: the largest h
@@ -147,7 +180,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let typical = self.check_h()?;
         // On levels 2^(1/8) apart, so the cells change only when the typical
         // h has moved by a level.
-        let support = T::from_f64(((8.0 * (typical * CELL_MARGIN).log2()).ceil() / 8.0).exp2());
+        let support = T::from_f64(cell_support(typical));
         let (grid, particles, scratch) = (&mut self.grid, &mut self.particles, &mut self.scratch);
         let (domain, pos) = (&self.domain, &particles.pos);
         let keep = in_pool(&self.pool, || grid.serves(domain, pos, support));
