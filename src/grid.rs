@@ -360,12 +360,18 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// Integer cell coordinates of a position (clamped into the grid).
     #[inline]
     pub fn coords_of(&self, x: [T; D]) -> [u32; D] {
-        std::array::from_fn(|a| {
-            let c = ((x[a] - self.origin[a]) * self.inv_cell_size[a])
-                .to_f64()
-                .floor();
-            c.clamp(0.0, (self.dims[a] - 1) as f64) as u32
-        })
+        std::array::from_fn(|a| self.coord_of(a, x[a]))
+    }
+
+    /// The cell coordinate on axis `a` of position coordinate `x`, clamped
+    /// into the grid (a NaN gives 0). In range after the clamp, so the
+    /// signed cast serves, and it vectorises where `as u32` does not.
+    #[inline(always)]
+    fn coord_of(&self, a: usize, x: T) -> u32 {
+        let c = ((x - self.origin[a]) * self.inv_cell_size[a])
+            .to_f64()
+            .floor();
+        c.clamp(0.0, (self.dims[a] - 1) as f64) as i32 as u32
     }
 
     /// Linear index of integer cell coordinates.
@@ -681,8 +687,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         cells.resize(n, 0);
         {
             // Axis by axis over slices, so the loops vectorise: the linear
-            // index is the sum of each coordinate times its axis' stride,
-            // the coordinates as `coords_of` gives them.
+            // index is the sum of each coordinate times its axis' stride.
             let grid = &*self;
             let mut strides = [1u32; D];
             for a in 1..D {
@@ -694,13 +699,9 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                 .for_each(|(j, cells)| {
                     let start = j * PIECE;
                     for a in 0..D {
-                        let (o, inv) = (grid.origin[a], grid.inv_cell_size[a]);
-                        let top = (grid.dims[a] - 1) as f64;
                         let xs = &p.pos[a][start..start + cells.len()];
                         for (c, &x) in cells.iter_mut().zip(xs) {
-                            // In range after the clamp (a NaN gives 0, as
-                            // `as u32` does): the signed cast vectorises.
-                            let k = ((x - o) * inv).to_f64().floor().clamp(0.0, top) as i32 as u32;
+                            let k = grid.coord_of(a, x);
                             *c = if a == 0 { k } else { *c + k * strides[a] };
                         }
                     }
