@@ -121,9 +121,16 @@ pub struct Config {
     /// Worker threads; 0 uses rayon's global pool (default 0), 1 the
     /// caller's own thread (no hand-off to a worker), more a pool of their
     /// own; systems below 2048 particles always step on the caller's
-    /// thread. Results are bitwise the same for any number.
+    /// thread. Results are bitwise the same for any number. At most
+    /// [`MAX_THREADS`].
     pub threads: usize,
 }
+
+/// The most worker threads a run may ask for. Far above any machine this
+/// crate is run on (oversubscribing a few cores is allowed and bitwise
+/// harmless); a count beyond it is a slip or a damaged file, and starting
+/// that many threads would take minutes and gigabytes of stacks.
+pub const MAX_THREADS: usize = 1024;
 
 impl Config {
     /// The defaults for dimension `dim` and an ideal gas with `gamma`: the
@@ -294,6 +301,13 @@ impl Config {
         if self.max_h_iterations == 0 {
             return bad("max_h_iterations", 0.0, "must be at least 1");
         }
+        if self.threads > MAX_THREADS {
+            return Err(Error::InvalidConfig {
+                name: "threads",
+                value: self.threads.to_string(),
+                reason: format!("must be at most {MAX_THREADS} (0 takes rayon's global pool)"),
+            });
+        }
         Ok(())
     }
 }
@@ -302,4 +316,29 @@ impl Config {
 /// kernel; see [`Config::neighbours`], [`KernelKind::default_neighbours`]).
 pub fn default_neighbours(dim: usize) -> f64 {
     CubicSpline::default_neighbours(dim)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Up to `MAX_THREADS` is a valid request; one more names `threads`.
+    #[test]
+    fn thread_count_is_bounded() {
+        let mut c = Config::new(2, 5.0 / 3.0);
+        for n in [0, 1, 2, 64, MAX_THREADS] {
+            c.threads = n;
+            assert!(c.validate().is_ok(), "{n} threads");
+        }
+        for n in [MAX_THREADS + 1, 1 << 20, usize::MAX] {
+            c.threads = n;
+            match c.validate() {
+                Err(Error::InvalidConfig { name, value, .. }) => {
+                    assert_eq!(name, "threads");
+                    assert_eq!(value, n.to_string());
+                }
+                r => panic!("{n} threads: {r:?}"),
+            }
+        }
+    }
 }

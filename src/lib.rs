@@ -31,7 +31,7 @@ pub mod stats;
 pub mod sums;
 pub mod timebins;
 
-pub use config::{AlphaSource, Config, DensityMethod, TimeStepping, ViscosityForm};
+pub use config::{AlphaSource, Config, DensityMethod, TimeStepping, ViscosityForm, MAX_THREADS};
 pub use domain::Domain;
 pub use eos::Eos;
 pub use error::{Error, Result};

@@ -466,18 +466,8 @@ fn apply_bin(buf: &mut Vec<u8>, m: &BinMutation) {
                 4
             };
             if buf.len() >= w {
-                let mut at = at % (buf.len() - w + 1);
-                let threads = threads_at(buf);
-                // A checkpoint may ask for any number of worker threads and
-                // gets them (the run settings are trusted): a thread count
-                // of 10^12 is not what this test is about, so words that
-                // would land on it move past it.
-                if at + w > threads && at < threads + 8 {
-                    at = threads + 8;
-                }
-                if at + w <= buf.len() {
-                    buf[at..at + w].copy_from_slice(&word[..w]);
-                }
+                let at = at % (buf.len() - w + 1);
+                buf[at..at + w].copy_from_slice(&word[..w]);
             }
         }
     }
@@ -636,6 +626,43 @@ fn checkpoint_huge_count_is_an_error() {
     })
     .unwrap();
     assert!(r.is_err());
+}
+
+/// A sealed checkpoint that asks for more worker threads than
+/// `MAX_THREADS` is refused with an error naming the field, before a pool
+/// is started: a byte flipped in the thread count once had the reader start
+/// 10^4 threads (minutes, and tens of GB of stacks) before it gave up.
+#[test]
+fn checkpoint_thread_count_is_bounded() {
+    let b = checkpoint_bytes();
+    let t = threads_at(&b);
+    for (threads, ok) in [
+        (1u64, true),
+        (3, true),
+        (simd_sph::MAX_THREADS as u64 + 1, false),
+        (1 << 16, false),
+        (1 << 40, false),
+        (u64::MAX, false),
+    ] {
+        let mut m = b.clone();
+        m[t..t + 8].copy_from_slice(&threads.to_le_bytes());
+        reseal(&mut m);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.ckpt");
+        std::fs::write(&path, &m).unwrap();
+        let r = bounded("checkpoint::load, thread count", limit(m.len()), || {
+            checkpoint::load::<f64, 2>(&path).map(|(sim, _)| sim.config.threads)
+        })
+        .unwrap();
+        match r {
+            Ok(n) => assert!(ok && n as u64 == threads, "{threads} threads loaded as {n}"),
+            Err(e) => {
+                let msg = e.to_string();
+                assert!(!ok, "{threads} threads refused: {msg}");
+                assert!(msg.contains("threads"), "{threads}: {msg}");
+            }
+        }
+    }
 }
 
 /// The HDF5 reader on mutated files written by the crate's own writer.
