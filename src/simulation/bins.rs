@@ -537,9 +537,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.partial = self.stats.active < self.n_total();
     }
 
-    /// With bins, the inactive particles near the updated ones: those in
-    /// the cells of updated particles and in the cells linked to them
-    /// (`self.ring`, in index order).
+    /// With bins, the inactive particles near the updated ones (`self.ring`,
+    /// in index order): those with an updated particle (owned or ghost)
+    /// within reach, r < max(h_a, h_b) with the drifted h, which are the
+    /// pairs the updated particles' forces will read. The cells of updated
+    /// particles and the cells linked to them hold every such particle;
+    /// each of theirs is then tested against the updated particles of
+    /// those cells.
     pub(super) fn select_ring(&mut self) {
         let start = Instant::now();
         self.grid.build_full_links();
@@ -579,6 +583,104 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 let i = i as usize;
                 marks[grid.cell_of[i] as usize] != 0 && p.step_end[i] != tick
             }));
+        // Of these, those with an updated particle within reach. Each
+        // test reads only positions, h and steps, so the set is the same
+        // for any thread count and, with the ghosts, on any rank. The
+        // updated particles listed by cell, so a test reads only them.
+        let updated = &mut self.ring_updated;
+        updated.clear();
+        updated.extend_from_slice(&self.updating);
+        updated.extend(
+            (0..owned.start)
+                .chain(owned.end..p.len())
+                .filter(|&i| p.step_end[i] == tick)
+                .map(|i| i as u32),
+        );
+        let cell_of = &grid.cell_of;
+        if !updated
+            .windows(2)
+            .all(|w| (cell_of[w[0] as usize], w[0]) < (cell_of[w[1] as usize], w[1]))
+        {
+            updated.sort_unstable_by_key(|&i| (cell_of[i as usize], i));
+        }
+        // Per cell of updated particles: its span of them, and their
+        // bounding box and largest h, so that a cell beyond reach of a
+        // candidate is passed over whole.
+        let spans = &mut self.cell_updated;
+        spans.resize(cells, [0, 0, 0]);
+        let boxes = &mut self.ring_boxes;
+        boxes.clear();
+        let mut j = 0;
+        while j < updated.len() {
+            let c = cell_of[updated[j] as usize];
+            let from = j;
+            let inf = T::from_f64(f64::INFINITY);
+            let mut bx = ([inf; D], [-inf; D], T::splat(Default::default()));
+            while j < updated.len() && cell_of[updated[j] as usize] == c {
+                let a = updated[j] as usize;
+                for k in 0..D {
+                    bx.0[k] = bx.0[k].min(p.pos[k][a]);
+                    bx.1[k] = bx.1[k].max(p.pos[k][a]);
+                }
+                bx.2 = bx.2.max(p.h[a]);
+                j += 1;
+            }
+            spans[c as usize] = [from as u32, j as u32, boxes.len() as u32];
+            boxes.push(bx);
+        }
+        let (marks, spans, updated, boxes) = (&*marks, &*spans, &*updated, &*boxes);
+        let zero = T::splat(Default::default());
+        let near_updated = |b: usize| -> bool {
+            let cell = cell_of[b] as usize;
+            let own = (marks[cell] == 1).then_some((cell, 0u32));
+            let links = grid.full(grid.occupied_pos[cell] as usize);
+            let linked = links
+                .iter()
+                .filter(|l| marks[l.cell as usize] == 1)
+                .map(|l| (l.cell as usize, l.image));
+            let hb = p.h[b];
+            own.into_iter().chain(linked).any(|(c, image)| {
+                let shift = grid.shift(image);
+                let [from, to, at] = spans[c];
+                let (lo, hi, h_most) = &boxes[at as usize];
+                // The gap from b to the box (shifted): no pair closer.
+                let mut gap2 = zero;
+                for k in 0..D {
+                    let x = p.pos[k][b];
+                    let g = (lo[k] + shift[k] - x).max(x - (hi[k] + shift[k])).max(zero);
+                    gap2 += g * g;
+                }
+                let reach = h_most.max(hb);
+                if gap2 >= reach * reach {
+                    return false;
+                }
+                updated[from as usize..to as usize].iter().any(|&a| {
+                    let a = a as usize;
+                    let mut r2 = zero;
+                    for k in 0..D {
+                        let d = p.pos[k][b] - (p.pos[k][a] + shift[k]);
+                        r2 += d * d;
+                    }
+                    let h = p.h[a].max(hb);
+                    r2 < h * h
+                })
+            })
+        };
+        let keep = &mut self.ring_keep;
+        keep.clear();
+        keep.resize(self.ring.len(), false);
+        let ring = &self.ring;
+        in_pool(&self.pool, || {
+            keep.par_iter_mut()
+                .zip(ring.par_iter())
+                .with_min_len(256)
+                .for_each(|(k, &b)| *k = near_updated(b as usize));
+        });
+        let mut j = 0;
+        self.ring.retain(|_| {
+            j += 1;
+            keep[j - 1]
+        });
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
     }
 }
@@ -590,4 +692,80 @@ enum Kick {
     Close,
     /// At the start of the next step.
     Open,
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{ic, Config, Simulation, TimeStepping};
+
+    /// The ring is exactly the inactive particles with an updated one
+    /// within max(h_a, h_b) (nearest periodic image), found by brute force
+    /// over every pair, for updated sets of several shapes on a grid left
+    /// mid-block by a Sedov run.
+    #[test]
+    fn ring_is_the_inactive_particles_within_reach_of_updated_ones() {
+        let s = ic::sedov::<f64, 2>(24, 1.0, 1.0, 5.0 / 3.0).unwrap();
+        let mut cfg = Config::new(2, 5.0 / 3.0);
+        cfg.timestep = TimeStepping::Bins;
+        let mut sim = Simulation::new(s.particles, s.domain, cfg).unwrap();
+        let mut partial_seen = false;
+        for _ in 0..40 {
+            sim.step().unwrap();
+            if sim.block.is_some() && sim.partial {
+                partial_seen = true;
+                break;
+            }
+        }
+        assert!(
+            partial_seen,
+            "the run left no block open after a partial step"
+        );
+        let tick = sim.block.unwrap().tick;
+        let n = sim.particles.len();
+        // After its step every particle ends its step after this tick.
+        assert!(sim.particles.step_end.iter().all(|&e| e != tick));
+        let dom = sim.domain;
+        for pick in [3usize, 17, 101, n] {
+            // Every pick-th particle, and (pick = n) one block of them.
+            let chosen: Vec<u32> = if pick == n {
+                (n as u32 / 3..n as u32 / 3 + 40).collect()
+            } else {
+                (0..n as u32).step_by(pick).collect()
+            };
+            let saved: Vec<u64> = chosen
+                .iter()
+                .map(|&i| sim.particles.step_end[i as usize])
+                .collect();
+            for &i in &chosen {
+                sim.particles.step_end[i as usize] = tick;
+            }
+            sim.updating = chosen.clone();
+            sim.select_ring();
+            let p = &sim.particles;
+            let near = |b: usize, a: usize| {
+                let mut r2 = 0.0;
+                for k in 0..2 {
+                    let len = dom.hi[k] - dom.lo[k];
+                    let mut d = p.pos[k][b] - p.pos[k][a];
+                    if dom.periodic[k] {
+                        d -= len * (d / len).round();
+                    }
+                    r2 += d * d;
+                }
+                let h = p.h[a].max(p.h[b]);
+                r2 < h * h
+            };
+            let expected: Vec<u32> = (0..n as u32)
+                .filter(|&b| {
+                    p.step_end[b as usize] != tick
+                        && chosen.iter().any(|&a| near(b as usize, a as usize))
+                })
+                .collect();
+            assert!(!expected.is_empty());
+            assert_eq!(sim.ring, expected, "every {pick}-th particle updated");
+            for (&i, &e) in chosen.iter().zip(&saved) {
+                sim.particles.step_end[i as usize] = e;
+            }
+        }
+    }
 }

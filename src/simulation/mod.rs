@@ -151,6 +151,15 @@ pub struct Simulation<T: Real, const D: usize> {
     ring: Vec<u32>,
     /// Per cell, a mark (scratch of `select_ring`).
     cell_mark: Vec<u8>,
+    /// Per candidate of the ring, whether it is kept (scratch of
+    /// `select_ring`).
+    ring_keep: Vec<bool>,
+    /// The updated particles (owned and ghosts) by cell; per cell its
+    /// span of them and the index of their box; the boxes (lower and upper
+    /// corner, largest h). Scratch of `select_ring`.
+    ring_updated: Vec<u32>,
+    cell_updated: Vec<[u32; 3]>,
+    ring_boxes: Vec<([T; D], [T; D], T)>,
     /// Per particle, its own step (scratch of `open_block`).
     dts: Vec<f64>,
     /// Per cell, the (shortest, longest) span of its particles.
@@ -466,6 +475,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             dts: Vec::new(),
             ring: Vec::new(),
             cell_mark: Vec::new(),
+            ring_keep: Vec::new(),
+            ring_updated: Vec::new(),
+            cell_updated: Vec::new(),
+            ring_boxes: Vec::new(),
             per_particle: Vec::new(),
             wake: Vec::new(),
             woke: AtomicBool::new(false),
