@@ -11,6 +11,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::global_step::particle_dt;
+use super::neighbours::REACH_MARGIN;
 use super::pool::in_pool;
 use super::{Simulation, MIN_LEN};
 use crate::error::{Error, Result};
@@ -539,8 +540,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
 
     /// With bins, the inactive particles near the updated ones (`self.ring`,
     /// in index order): those with an updated particle (owned or ghost)
-    /// within reach, r < max(h_a, h_b) with the drifted h, which are the
-    /// pairs the updated particles' forces will read. The cells of updated
+    /// within reach, r < max(h_a, h_b) REACH_MARGIN with the drifted h
+    /// (the margin for the updated h's iteration, as the links have it):
+    /// the pairs the updated particles' forces will read. The cells of updated
     /// particles and the cells linked to them hold every such particle;
     /// each of theirs is then tested against the updated particles of
     /// those cells.
@@ -630,6 +632,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
         let (marks, spans, updated, boxes) = (&*marks, &*spans, &*updated, &*boxes);
         let zero = T::splat(Default::default());
+        // The updated particles' h may still grow in their iteration: as
+        // far as the links serve it.
+        let margin = T::from_f64(REACH_MARGIN);
         let near_updated = |b: usize| -> bool {
             let cell = cell_of[b] as usize;
             let own = (marks[cell] == 1).then_some((cell, 0u32));
@@ -650,7 +655,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     let g = (lo[k] + shift[k] - x).max(x - (hi[k] + shift[k])).max(zero);
                     gap2 += g * g;
                 }
-                let reach = h_most.max(hb);
+                let reach = h_most.max(hb) * margin;
                 if gap2 >= reach * reach {
                     return false;
                 }
@@ -661,7 +666,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                         let d = p.pos[k][b] - (p.pos[k][a] + shift[k]);
                         r2 += d * d;
                     }
-                    let h = p.h[a].max(hb);
+                    let h = p.h[a].max(hb) * margin;
                     r2 < h * h
                 })
             })
@@ -699,7 +704,7 @@ mod tests {
     use crate::{ic, Config, Simulation, TimeStepping};
 
     /// The ring is exactly the inactive particles with an updated one
-    /// within max(h_a, h_b) (nearest periodic image), found by brute force
+    /// within max(h_a, h_b) REACH_MARGIN (nearest periodic image), found by brute force
     /// over every pair, for updated sets of several shapes on a grid left
     /// mid-block by a Sedov run.
     #[test]
@@ -752,7 +757,7 @@ mod tests {
                     }
                     r2 += d * d;
                 }
-                let h = p.h[a].max(p.h[b]);
+                let h = p.h[a].max(p.h[b]) * super::REACH_MARGIN;
                 r2 < h * h
             };
             let expected: Vec<u32> = (0..n as u32)
