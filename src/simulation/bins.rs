@@ -552,20 +552,32 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let owned = self.owned();
         let grid = &self.grid;
         let cells = grid.cell_start.len();
+        let p = &self.particles;
+        let tick = self.block.map_or(u64::MAX, |b| b.tick);
+        // The updated particles, own and ghosts (a ghost updated by its
+        // owner marks its cell too: an owned particle next to it is in the
+        // ring as in one process), listed by cell.
+        let updated = &mut self.ring_updated;
+        updated.clear();
+        updated.extend_from_slice(&self.updating);
+        updated.extend(
+            (0..owned.start)
+                .chain(owned.end..p.len())
+                .filter(|&i| p.step_end[i] == tick)
+                .map(|i| i as u32),
+        );
+        let cell_of = &grid.cell_of;
+        if !updated
+            .windows(2)
+            .all(|w| (cell_of[w[0] as usize], w[0]) < (cell_of[w[1] as usize], w[1]))
+        {
+            updated.sort_unstable_by_key(|&i| (cell_of[i as usize], i));
+        }
         let marks = &mut self.cell_mark;
         marks.clear();
         marks.resize(cells, 0);
-        for &i in &self.updating {
-            marks[grid.cell_of[i as usize] as usize] = 1;
-        }
-        let p = &self.particles;
-        let tick = self.block.map_or(u64::MAX, |b| b.tick);
-        // The ghosts updated by their owners mark their cells too: an owned
-        // particle next to them is in the ring as in one process.
-        for i in (0..owned.start).chain(owned.end..p.len()) {
-            if p.step_end[i] == tick {
-                marks[grid.cell_of[i] as usize] = 1;
-            }
+        for &i in updated.iter() {
+            marks[cell_of[i as usize] as usize] = 1;
         }
         for (p, &c) in grid.occupied.iter().enumerate() {
             if marks[c as usize] == 1 {
@@ -587,24 +599,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }));
         // Of these, those with an updated particle within reach. Each
         // test reads only positions, h and steps, so the set is the same
-        // for any thread count and, with the ghosts, on any rank. The
-        // updated particles listed by cell, so a test reads only them.
-        let updated = &mut self.ring_updated;
-        updated.clear();
-        updated.extend_from_slice(&self.updating);
-        updated.extend(
-            (0..owned.start)
-                .chain(owned.end..p.len())
-                .filter(|&i| p.step_end[i] == tick)
-                .map(|i| i as u32),
-        );
-        let cell_of = &grid.cell_of;
-        if !updated
-            .windows(2)
-            .all(|w| (cell_of[w[0] as usize], w[0]) < (cell_of[w[1] as usize], w[1]))
-        {
-            updated.sort_unstable_by_key(|&i| (cell_of[i as usize], i));
-        }
+        // for any thread count and, with the ghosts, on any rank.
         // Per cell of updated particles: its span of them, and their
         // bounding box and largest h, so that a cell beyond reach of a
         // candidate is passed over whole.
