@@ -104,6 +104,11 @@ pub struct CellGrid<T: Real, const D: usize> {
     keys: Vec<u64>,
     pairs: Vec<(u64, u32)>,
     order: Vec<u32>,
+    /// The packed keys of the particles that changed cell (scratch of
+    /// `merge_moved`).
+    moved: Vec<u64>,
+    /// The particles that changed cell (scratch of `merge_moved`).
+    moved_at: Vec<u32>,
     /// The runs of `order` (scratch of `sort_and_fill`).
     runs: Vec<crate::particles::Run>,
     /// `occupied` before the last `fill_ranges` (scratch).
@@ -155,6 +160,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             keys: Vec::new(),
             pairs: Vec::new(),
             order: Vec::new(),
+            moved: Vec::new(),
+            moved_at: Vec::new(),
             runs: Vec::new(),
             occupied_before: Vec::new(),
             same_occupied: false,
@@ -743,11 +750,13 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                 .par_iter_mut()
                 .enumerate()
                 .for_each(|(i, k)| *k = (*k << 32) | i as u64);
-            self.keys.par_sort_unstable();
-            self.keys
-                .par_iter()
-                .map(|&k| k as u32)
-                .collect_into_vec(&mut self.order);
+            if !self.merge_moved() {
+                self.keys.par_sort_unstable();
+                self.keys
+                    .par_iter()
+                    .map(|&k| k as u32)
+                    .collect_into_vec(&mut self.order);
+            }
         } else {
             morton::sort_order(&self.keys, &mut self.pairs, &mut self.order);
         }
@@ -762,6 +771,71 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         );
         std::mem::swap(&mut self.cell_of, &mut self.sorted_cells);
         self.fill_ranges();
+        true
+    }
+
+    /// The sort's order from the packed keys (key << 32 | index) when few
+    /// particles changed cell since the last sort: the others are still in
+    /// key order, so the order is theirs with the changed ones' (sorted)
+    /// inserted where they belong (the packed keys are distinct: the one
+    /// order a full sort gives, in a pass over N instead of a sort of N).
+    /// False, with `order` not set, when the particles that kept their cell
+    /// are out of key order (a new plan numbers the cells anew) or too
+    /// many changed cell.
+    fn merge_moved(&mut self) -> bool {
+        const PIECE: usize = 64;
+        let n = self.keys.len();
+        if self.cell_start.is_empty() || self.sorted_cells.len() != n {
+            return false;
+        }
+        let (keys, now, before) = (&self.keys, &self.cell_of, &self.sorted_cells);
+        // The particles that changed cell, in index order (pieces compared
+        // whole first: most hold none).
+        // (Room for the most it takes: a steady step allocates nothing.)
+        let at = &mut self.moved_at;
+        at.clear();
+        at.reserve(n / 8 + PIECE);
+        for (j, (a, b)) in now.chunks(PIECE).zip(before.chunks(PIECE)).enumerate() {
+            if a != b {
+                let changed = a.iter().zip(b).enumerate().filter(|(_, (x, y))| x != y);
+                at.extend(changed.map(|(k, _)| (j * PIECE + k) as u32));
+                if at.len() > n / 8 {
+                    return false;
+                }
+            }
+        }
+        let moved = &mut self.moved;
+        moved.clear();
+        moved.reserve(n / 8 + PIECE);
+        moved.extend(at.iter().map(|&i| keys[i as usize]));
+        moved.sort_unstable();
+        let order = &mut self.order;
+        order.clear();
+        order.reserve(n);
+        let mut j = 0;
+        let mut last = None;
+        let mut start = 0;
+        // Each run of particles between two that changed cell.
+        for end in at.iter().map(|&i| i as usize).chain([n]) {
+            let run = &keys[start..end];
+            if let (Some(&first), Some(&top)) = (run.first(), run.last()) {
+                let ordered = run.windows(2).fold(true, |ok, w| ok & (w[0] < w[1]));
+                if !ordered || last.is_some_and(|l| l > first) {
+                    return false;
+                }
+                last = Some(top);
+                let mut from = start;
+                while j < moved.len() && moved[j] < top {
+                    let place = from + keys[from..end].partition_point(|&k| k < moved[j]);
+                    order.extend(from as u32..place as u32);
+                    order.push(moved[j] as u32);
+                    (from, j) = (place, j + 1);
+                }
+                order.extend(from as u32..end as u32);
+            }
+            start = end + 1;
+        }
+        order.extend(moved[j..].iter().map(|&k| k as u32));
         true
     }
 

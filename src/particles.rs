@@ -384,20 +384,37 @@ pub fn order_runs(order: &[u32], runs: &mut Vec<Run>) {
     }
 }
 
-/// `field` permuted by the order whose runs are `runs`, in place: the runs
-/// that stay where they are at either end are left alone, and only the
-/// window between them is copied out (into `scratch`) and back (a sort
-/// after a few particles changed cell moves a short stretch).
+/// `field` permuted by the order whose runs are `runs`, in place: only
+/// the windows the order moves are copied out (into `scratch`) and back,
+/// each window the smallest stretch of destinations whose sources are
+/// the same stretch (a sort after a few particles changed cell shifts a
+/// few short stretches, far apart).
 fn copy_runs<T: Copy>(field: &mut [T], runs: &[Run], scratch: &mut Vec<T>) {
-    let moved = |r: &Run| r.dst != r.src;
-    let (Some(first), Some(last)) = (runs.iter().position(moved), runs.iter().rposition(moved))
-    else {
-        return;
-    };
-    let lo = runs[first].dst as usize;
-    let hi = (runs[last].dst + runs[last].len) as usize;
-    permuted_into(field, &runs[first..=last], scratch);
-    field[lo..hi].copy_from_slice(scratch);
+    let mut k = 0;
+    while k < runs.len() {
+        let r = runs[k];
+        if r.dst == r.src {
+            k += 1;
+            continue;
+        }
+        // The window opens here: every destination before it holds its
+        // own source, so every source from here on is at or after `lo`.
+        let (first, lo) = (k, r.dst);
+        let mut src_end = 0;
+        loop {
+            let r = runs[k];
+            src_end = src_end.max(r.src + r.len);
+            k += 1;
+            // Closed when its sources end where its destinations do.
+            if src_end == r.dst + r.len || k == runs.len() {
+                break;
+            }
+        }
+        let hi = runs[k - 1].dst + runs[k - 1].len;
+        debug_assert_eq!(src_end, hi, "runs of a permutation");
+        permuted_into(field, &runs[first..k], scratch);
+        field[lo as usize..hi as usize].copy_from_slice(scratch);
+    }
 }
 
 /// `src` permuted by the order whose runs are `runs`, into `out`: a copy

@@ -370,10 +370,13 @@ fn few_movers_sort_into_the_order_of_a_fresh_sort() {
         let mut grid = CellGrid::<f64, D>::new(1);
         grid.plan(&domain, &p.pos, 0.05).unwrap();
         grid.sort_and_fill(&mut p, &mut Vec::new());
-        for round in 0..3u64 {
+        for round in 0..4u64 {
             // Every 40th particle (shifted per round) jumps by a third of
-            // the box; the rest stay in their cells.
-            for i in (round as usize..n).step_by(40) {
+            // the box; the rest stay in their cells. The last round moves
+            // every 5th, more than the grid merges into its order (a sort
+            // of all).
+            let every = if round == 3 { 5 } else { 40 };
+            for i in (round as usize..n).step_by(every) {
                 for a in 0..D {
                     let x = p.pos[a][i] + 0.33 + 0.01 * a as f64;
                     p.pos[a][i] = domain.wrap(a, x);
