@@ -31,12 +31,19 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.h_inv.resize(p.len(), T::splat(Default::default()));
         let one = T::from_f64(1.0);
         let h_inv = &mut self.h_inv;
-        in_pool(&self.pool, || {
-            (h_inv.par_iter_mut(), p.h.par_iter())
-                .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .for_each(|(hi, &h)| *hi = one / h);
-        });
+        if everybody {
+            in_pool(&self.pool, || {
+                (h_inv.par_iter_mut(), p.h.par_iter())
+                    .into_par_iter()
+                    .with_min_len(MIN_LEN)
+                    .for_each(|(hi, &h)| *hi = one / h);
+            });
+        } else {
+            // A gather sums a's side only, which reads a's 1/h alone.
+            for &i in &self.active {
+                h_inv[i as usize] = one / p.h[i as usize];
+            }
+        }
         let inter = Density::of(p).with_h_inv(&self.h_inv);
         let geo = Geometry::of(p);
         let run = Passes {
@@ -117,12 +124,35 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     (owned.start as u32..owned.end as u32).filter(|&i| end[i as usize] != tick),
                 );
             } else {
-                self.refresh_neighbours_density();
+                self.select_ring();
             }
         }
         self.active.clear();
-        self.active.extend_from_slice(&self.updating);
+        let with_ring = partial && !symmetric;
+        if with_ring {
+            // The ring (the inactive particles near the updated ones) gets
+            // its density with its drifted h, no iteration, so that the
+            // updated particles' forces see their neighbours' rho, Omega
+            // and flow as they are now (their Omega and viscosity strength
+            // follow in `calc_forces`; no force or kick). Without it the
+            // stale Omega makes the energy error first order in the step
+            // (Sedov 64^2: energy drift 9.3e-4 at cfl 0.1, 5.9e-4 at 0.05;
+            // with it -6.5e-4, -2.2e-4). In the same gather as the updated
+            // particles' first pass: the two lists (disjoint, each in
+            // index order) merged, so a cell's entries of both share its
+            // j-blocks. Each a's sum is formed over the same blocks in the
+            // same order whatever else the list holds: the bits of two
+            // passes.
+            merge_sorted(&self.updating, &self.ring, &mut self.active);
+        } else {
+            self.active.extend_from_slice(&self.updating);
+        }
         self.density_pass(symmetric);
+        if with_ring {
+            // Only the updated particles iterate.
+            self.active.clear();
+            self.active.extend_from_slice(&self.updating);
+        }
         // Bracket of the root per active particle (aligned with `active`).
         let open = (T::splat(Default::default()), T::from_f64(f64::INFINITY));
         self.bracket.clear();
@@ -264,20 +294,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         Ok(())
     }
 
-    /// With bins: the density of the inactive particles near the updated
-    /// ones, with their drifted h (no iteration), so that the updated
-    /// particles' forces see their neighbours' rho, Omega and flow as they
-    /// are now. Their Omega and viscosity strength follow in
-    /// `calc_forces`; they get no force or kick. Without it the stale Omega
-    /// makes the energy error first order in the step (Sedov 64^2: energy
-    /// drift 9.3e-4 at cfl 0.1, 5.9e-4 at 0.05; with it -6.5e-4, -2.2e-4).
-    fn refresh_neighbours_density(&mut self) {
-        self.select_ring();
-        std::mem::swap(&mut self.active, &mut self.ring);
-        self.density_pass(false);
-        std::mem::swap(&mut self.active, &mut self.ring);
-    }
-
     /// After a failed iteration: every still-iterating particle goes back to
     /// the h its rho was summed with (kept in `newton`), so h and rho are one
     /// consistent state (the converged ones are within the tolerance).
@@ -319,6 +335,25 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.select_updating();
         Ok(())
     }
+}
+
+/// `a` and `b` (each ascending, no entry in both) merged into `out`,
+/// ascending.
+fn merge_sorted(a: &[u32], b: &[u32], out: &mut Vec<u32>) {
+    out.clear();
+    out.reserve(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] < b[j] {
+            out.push(a[i]);
+            i += 1;
+        } else {
+            out.push(b[j]);
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
 }
 
 /// The density pass's outputs: rho, d rho/dh and the count, plus div v
