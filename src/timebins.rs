@@ -117,8 +117,10 @@ pub fn woken_end(now: u64, cap: u64) -> u64 {
 /// whose step is longer than `ratio` times a listed neighbour's new one:
 /// to the shortest such `ratio` times the new step ([`NOT_WOKEN`] if none). Neighbours are
 /// the pairs within the larger support radius (the passes' criterion).
-/// `cell_span[c]` is the (shortest, longest) span in cell c: cells that
-/// cannot change the answer are skipped without looking at their particles.
+/// `spans` (from [`cell_spans`]) holds the (shortest, longest) span of
+/// every cell and of every listed particle's neighbourhood of cells:
+/// cells that cannot change the answer are skipped without looking at
+/// their particles, and a walk none of whose cells can, is not taken.
 /// Needs the grid's full links. The result does not depend on the split.
 #[allow(clippy::too_many_arguments)]
 pub fn limit<T: Real, const D: usize>(
@@ -127,7 +129,7 @@ pub fn limit<T: Real, const D: usize>(
     h: &[T],
     list: &[u32],
     span: &[u64],
-    cell_span: &[(u64, u64)],
+    spans: &CellSpans,
     ratio: f64,
     steps: &mut Vec<u64>,
     wake: &[AtomicU64],
@@ -142,58 +144,87 @@ pub fn limit<T: Real, const D: usize>(
         .with_min_len(256)
         .map(|&a| {
             let a = a as usize;
+            let cell_span = &spans.cell;
+            // What a's own cell and its links hold: most particles need
+            // neither walk.
+            let near = spans.near[grid.occupied_pos[grid.cell_of[a] as usize] as usize];
             let shortest = std::cell::Cell::new(span[a]);
-            each_neighbour(
-                grid,
-                pos,
-                h,
-                a,
-                |c| cell_span[c].0 < shortest.get(),
-                |b| span[b] < shortest.get(),
-                |b| shortest.set(span[b]),
-            );
+            if near.0 < span[a] {
+                each_neighbour(
+                    grid,
+                    pos,
+                    h,
+                    a,
+                    |c| cell_span[c].0 < shortest.get(),
+                    |b| span[b] < shortest.get(),
+                    |b| shortest.set(span[b]),
+                );
+            }
             let step = span[a].min(ratio_cap(shortest.get(), ratio));
             let cap = ratio_cap(step, ratio);
-            each_neighbour(
-                grid,
-                pos,
-                h,
-                a,
-                |c| cell_span[c].1 > cap,
-                |b| span[b] > cap && !is_listed(b),
-                |b| {
-                    wake[b].fetch_min(cap, Ordering::Relaxed);
-                    woke.store(true, Ordering::Relaxed);
-                },
-            );
+            if near.1 > cap {
+                each_neighbour(
+                    grid,
+                    pos,
+                    h,
+                    a,
+                    |c| cell_span[c].1 > cap,
+                    |b| span[b] > cap && !is_listed(b),
+                    |b| {
+                        wake[b].fetch_min(cap, Ordering::Relaxed);
+                        woke.store(true, Ordering::Relaxed);
+                    },
+                );
+            }
             step
         })
         .collect_into_vec(steps);
 }
 
-/// The (shortest, longest) span of the cells [`limit`] looks at for the
-/// particles of `list` (their own cells and the cells linked to them;
-/// indexed by cell): the others keep what they held, which `limit` does
-/// not read. `seen` is scratch. Needs the grid's full links.
+/// The (shortest, longest) spans [`limit`] reads: per cell (`cell`,
+/// indexed by cell) and per occupied cell's neighbourhood, itself and
+/// the cells linked to it (`near`, indexed by position in `occupied`).
+#[derive(Debug, Default)]
+pub struct CellSpans {
+    /// Per cell, the spans of its particles.
+    pub cell: Vec<(u64, u64)>,
+    /// Per occupied cell, the spans of it and its linked cells together.
+    pub near: Vec<(u64, u64)>,
+    /// Per cell, whether `cell` is set this round (scratch).
+    seen: Vec<bool>,
+}
+
+/// The spans of the cells [`limit`] looks at for the particles of `list`
+/// (their own cells and the cells linked to them) and of those
+/// neighbourhoods: the others keep what they held, which `limit` does
+/// not read. Needs the grid's full links.
 pub fn cell_spans<T: Real, const D: usize>(
     grid: &CellGrid<T, D>,
     span: &[u64],
     list: &[u32],
-    out: &mut Vec<(u64, u64)>,
-    seen: &mut Vec<bool>,
+    out: &mut CellSpans,
 ) {
     let cells = grid.cell_start.len();
-    out.resize(cells, (u64::MAX, 0));
+    let CellSpans { cell, near, seen } = out;
+    cell.resize(cells, (u64::MAX, 0));
+    near.resize(grid.occupied.len(), (u64::MAX, 0));
     seen.clear();
     seen.resize(cells, false);
+    let linked =
+        |c: usize, p: usize| std::iter::once(c).chain(grid.full(p).iter().map(|l| l.cell as usize));
     for (c, p) in grid.cells_of(list) {
-        for cell in std::iter::once(c).chain(grid.full(p).iter().map(|l| l.cell as usize)) {
-            if !std::mem::replace(&mut seen[cell], true) {
-                out[cell] = span[grid.range(cell)]
+        for l in linked(c, p) {
+            if !std::mem::replace(&mut seen[l], true) {
+                cell[l] = span[grid.range(l)]
                     .iter()
                     .fold((u64::MAX, 0), |(lo, hi), &s| (lo.min(s), hi.max(s)));
             }
         }
+    }
+    for (c, p) in grid.cells_of(list) {
+        near[p] = linked(c, p)
+            .map(|l| cell[l])
+            .fold((u64::MAX, 0), |(lo, hi), (a, b)| (lo.min(a), hi.max(b)));
     }
 }
 

@@ -302,18 +302,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 self.ghost_values(&mut span);
                 self.span = span;
             }
-            timebins::cell_spans(
-                &self.grid,
-                &self.span,
-                &self.updating,
-                &mut self.cell_span,
-                &mut self.cell_seen,
-            );
+            timebins::cell_spans(&self.grid, &self.span, &self.updating, &mut self.spans);
             let p = &self.particles;
-            let (grid, span, cell_span, list, steps, wake, woke) = (
+            let (grid, span, spans, list, steps, wake, woke) = (
                 &self.grid,
                 &self.span,
-                &self.cell_span,
+                &self.spans,
                 &self.updating,
                 &mut self.new_steps,
                 &self.wake,
@@ -325,7 +319,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             };
             in_pool(&self.pool, || {
                 timebins::limit(
-                    grid, &p.pos, &p.h, list, span, cell_span, ratio, steps, wake, woke, listed,
+                    grid, &p.pos, &p.h, list, span, spans, ratio, steps, wake, woke, listed,
                 )
             });
             let mut changed = false;

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use super::passes::Passes;
 use super::pool::in_pool;
-use super::{Simulation, StepStats, MIN_LEN};
+use super::{Simulation, StepStats, MIN_LEN, SYMMETRIC_SHARE};
 use crate::config::{DensityMethod, ViscosityForm};
 use crate::engine::{Accum, Geometry};
 use crate::error::Result;
@@ -95,7 +95,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // of them evaluated from both sides, which gives exactly opposite
         // forces: the pair formula is symmetric in its operations), or,
         // where most are updated, the symmetric pass into scratch outputs.
-        let everybody = !self.partial || 2 * self.stats.active > self.n_total();
+        let everybody = !self.partial || SYMMETRIC_SHARE * self.stats.active > self.n_total();
         if !everybody {
             let start = Instant::now();
             self.grid.build_full_links();

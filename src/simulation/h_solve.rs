@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use super::passes::Passes;
 use super::pool::in_pool;
-use super::{Simulation, MIN_LEN};
+use super::{Simulation, MIN_LEN, SYMMETRIC_SHARE};
 use crate::config::Config;
 use crate::density::{newton_h, Density, DensitySums, FlowDensity, HStep};
 use crate::engine::{Accum, Geometry};
@@ -113,7 +113,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // Where most particles are updated, one symmetric pass serves all
         // and refreshes every inactive one; else gathers over the updated
         // ones and the inactive ones near them.
-        let symmetric = !partial || 2 * self.stats.active > n;
+        let symmetric = !partial || SYMMETRIC_SHARE * self.stats.active > n;
         if partial {
             if symmetric {
                 let tick = self.block.map_or(u64::MAX, |b| b.tick);

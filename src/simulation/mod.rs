@@ -43,6 +43,11 @@ use pool::{thread_pool, Pool};
 /// result is the same for any split; large enough to pay for the task.
 const MIN_LEN: usize = 4096;
 
+/// A step with bins that updates more than 1 / `SYMMETRIC_SHARE` of the
+/// particles runs the symmetric passes over everybody (each pair once)
+/// rather than gathers over the updated ones and their ring.
+const SYMMETRIC_SHARE: usize = 2;
+
 /// Conserved quantities and energies at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Diagnostics<const D: usize> {
@@ -162,10 +167,9 @@ pub struct Simulation<T: Real, const D: usize> {
     ring_boxes: Vec<([T; D], [T; D], T)>,
     /// Per particle, its own step (scratch of `open_block`).
     dts: Vec<f64>,
-    /// Per cell, the (shortest, longest) span of its particles.
-    cell_span: Vec<(u64, u64)>,
-    /// Per cell, a flag (scratch of `timebins::cell_spans`).
-    cell_seen: Vec<bool>,
+    /// The (shortest, longest) spans of the cells and neighbourhoods the
+    /// limiter looks at.
+    spans: crate::timebins::CellSpans,
     /// Whether the limiter woke any particle up.
     woke: AtomicBool,
     /// The units of the last diagnostics' sums (`diagnostics_and_canary`
@@ -470,8 +474,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             updating: Vec::new(),
             partial: false,
             span: Vec::new(),
-            cell_span: Vec::new(),
-            cell_seen: Vec::new(),
+            spans: Default::default(),
             dts: Vec::new(),
             ring: Vec::new(),
             cell_mark: Vec::new(),
