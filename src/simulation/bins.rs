@@ -570,27 +570,38 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let marks = &mut self.cell_mark;
         marks.clear();
         marks.resize(cells, 0);
+        // The cells of updated particles (mark 1), then those linked to
+        // them (mark 2), each listed once as it is marked: the candidates
+        // are their particles, found without a scan of all.
+        let marked = &mut self.ring_cells;
+        marked.clear();
         for &i in updated.iter() {
-            marks[cell_of[i as usize] as usize] = 1;
+            let c = cell_of[i as usize];
+            if marks[c as usize] == 0 {
+                marks[c as usize] = 1;
+                marked.push(c);
+            }
         }
-        for (p, &c) in grid.occupied.iter().enumerate() {
-            if marks[c as usize] == 1 {
-                for l in grid.full(p) {
-                    // A cell of updated particles keeps its 1: its own
-                    // neighbours are marked when the loop reaches it.
-                    let m = &mut marks[l.cell as usize];
-                    if *m == 0 {
-                        *m = 2;
-                    }
+        for k in 0..marked.len() {
+            let c = marked[k] as usize;
+            for l in grid.full(grid.occupied_pos[c] as usize) {
+                let m = &mut marks[l.cell as usize];
+                if *m == 0 {
+                    *m = 2;
+                    marked.push(l.cell);
                 }
             }
         }
+        // The cells' ranges are disjoint: by their starts, the candidates
+        // come in index order.
+        marked.sort_unstable_by_key(|&c| grid.cell_start[c as usize]);
         self.ring.clear();
-        self.ring
-            .extend((owned.start as u32..owned.end as u32).filter(|&i| {
-                let i = i as usize;
-                marks[grid.cell_of[i] as usize] != 0 && p.step_end[i] != tick
-            }));
+        for &c in marked.iter() {
+            let r = grid.range(c as usize);
+            let own = r.start.max(owned.start)..r.end.min(owned.end);
+            self.ring
+                .extend(own.filter(|&i| p.step_end[i] != tick).map(|i| i as u32));
+        }
         // Of these, those with an updated particle within reach. Each
         // test reads only positions, h and steps, so the set is the same
         // for any thread count and, with the ghosts, on any rank.

@@ -156,6 +156,8 @@ pub struct Simulation<T: Real, const D: usize> {
     ring: Vec<u32>,
     /// Per cell, a mark (scratch of `select_ring`).
     cell_mark: Vec<u8>,
+    /// The cells `select_ring` marked.
+    ring_cells: Vec<u32>,
     /// Per candidate of the ring, whether it is kept (scratch of
     /// `select_ring`).
     ring_keep: Vec<bool>,
@@ -478,6 +480,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             dts: Vec::new(),
             ring: Vec::new(),
             cell_mark: Vec::new(),
+            ring_cells: Vec::new(),
             ring_keep: Vec::new(),
             ring_updated: Vec::new(),
             cell_updated: Vec::new(),
