@@ -573,19 +573,20 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             let k = (r / self.cell_size[a].to_f64() + SLACK).ceil() as i64;
             k.clamp(1, self.dims[a] as i64) as i32
         });
-        let mut count = [0usize; D];
-        let mut total = 1usize;
-        for a in 0..D {
-            count[a] = 2 * k[a] as usize + 1;
-            total *= count[a];
-        }
-        for l in 0..total {
-            let mut rest = l;
-            let off: [i32; D] = std::array::from_fn(|a| {
-                let v = (rest % count[a]) as i32 - k[a];
-                rest /= count[a];
-                v
-            });
+        // Every offset in -k..=k per axis, axis 0 fastest (an odometer).
+        let mut next: [i32; D] = std::array::from_fn(|a| -k[a]);
+        let mut done = false;
+        while !done {
+            let off = next;
+            done = true;
+            for a in 0..D {
+                if next[a] < k[a] {
+                    next[a] += 1;
+                    done = false;
+                    break;
+                }
+                next[a] = -k[a];
+            }
             if off.iter().all(|&o| o == 0) {
                 continue;
             }
