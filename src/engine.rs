@@ -690,10 +690,8 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
     let gn = group.len();
     debug_assert!(gn <= GROUP && out.len() == gn * len);
     let mut group = Group::<T, V, D, I>::of(inter, geo, group.iter().map(|&a| a as usize));
+    // (The blocks have no boxes: see `segment_blocks`.)
     for blk in blocks {
-        if group.beyond(blk) {
-            continue;
-        }
         let bl = BlockLanes::<V, D>::of(geo, blk);
         let mut hit = 0u32;
         for g in 0..gn {
@@ -725,24 +723,26 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
     }
 }
 
-/// The j-blocks of `segments` (offsets unused: a gather writes no b side).
+/// The j-blocks of `segments` for a gather (offsets unused: a gather
+/// writes no b side), without boxes: a gather's group holds the few
+/// listed particles of one cell, whose rows' own distance masks cost less
+/// than the blocks' boxes (README job, callgrind, 1 thread: boxes for
+/// cells of 6 or more listed particles 37.51 G, never 36.89 G).
 fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
     grid: &CellGrid<T, D>,
     geo: Geometry<'_, T, D>,
     segments: &[Target],
-    boxed: bool,
     blocks: &mut Vec<JBlock<T>>,
 ) {
     blocks.clear();
     for t in segments {
-        target_blocks::<T, V, D>(grid, geo, t, boxed, blocks);
+        target_blocks::<T, V, D>(grid, geo, t, false, blocks);
     }
 }
 
 /// Appends the j-blocks of target `t` (`LANES` b each, from its start; its
 /// shift, sink and offsets). With `boxed` false they get no boxes (an
-/// infinite one, which no group is beyond): for a group of one or two
-/// particles the rows' own distance masks cost less than the boxes.
+/// infinite one, which no group is beyond; see `segment_blocks`).
 fn target_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
     grid: &CellGrid<T, D>,
     geo: Geometry<'_, T, D>,
@@ -774,10 +774,6 @@ fn target_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
         b += V::LANES;
     }
 }
-
-/// The fewest list entries of one cell for which a gather builds the
-/// boxes of the cell's j-blocks.
-const GATHER_BOXED: usize = 6;
 
 /// Sorts the targets by particle index and joins those that continue each
 /// other (same shift, same sink, contiguous there too): Morton order makes
@@ -1248,14 +1244,7 @@ impl<T: Real> Engine<T> {
                 let c = grid.cell_of[list[i] as usize] as usize;
                 if c != cell {
                     let segments = visited.of(grid.occupied_pos[c] as usize);
-                    // How many entries of this cell follow (boxes pay for
-                    // themselves over a few).
-                    let same = list[i..]
-                        .iter()
-                        .take(GATHER_BOXED)
-                        .take_while(|&&a| grid.cell_of[a as usize] as usize == c)
-                        .count();
-                    segment_blocks::<T, V, D>(grid, geo, segments, same >= GATHER_BOXED, blocks);
+                    segment_blocks::<T, V, D>(grid, geo, segments, blocks);
                     cell = c;
                 }
                 // The next entries of the same cell, GROUP at most.
