@@ -791,8 +791,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
         let (keys, now, before) = (&self.keys, &self.cell_of, &self.sorted_cells);
         // The particles that changed cell, in index order (pieces compared
-        // whole first: most hold none).
-        // (Room for the most it takes: a steady step allocates nothing.)
+        // whole first: most hold none). The scratch gets room for the most
+        // it takes, so a steady step allocates nothing.
         let at = &mut self.moved_at;
         at.clear();
         at.reserve(n / 8 + PIECE);
