@@ -140,11 +140,11 @@ pub fn limit<T: Real, const D: usize>(
         grid.has_full_links(),
         "limiter without the grid's full links"
     );
+    let cell_span = &spans.cell;
     list.par_iter()
         .with_min_len(256)
         .map(|&a| {
             let a = a as usize;
-            let cell_span = &spans.cell;
             // What a's own cell and its links hold: most particles need
             // neither walk.
             let near = spans.near[grid.occupied_pos[grid.cell_of[a] as usize] as usize];
@@ -212,19 +212,19 @@ pub fn cell_spans<T: Real, const D: usize>(
     seen.resize(cells, false);
     let linked =
         |c: usize, p: usize| std::iter::once(c).chain(grid.full(p).iter().map(|l| l.cell as usize));
+    // The (shortest, longest) of some (shortest, longest) pairs.
+    let widest = |all: &mut dyn Iterator<Item = (u64, u64)>| {
+        all.fold((u64::MAX, 0), |(lo, hi), (a, b)| (lo.min(a), hi.max(b)))
+    };
     for (c, p) in grid.cells_of(list) {
         for l in linked(c, p) {
             if !std::mem::replace(&mut seen[l], true) {
-                cell[l] = span[grid.range(l)]
-                    .iter()
-                    .fold((u64::MAX, 0), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+                cell[l] = widest(&mut span[grid.range(l)].iter().map(|&s| (s, s)));
             }
         }
     }
     for (c, p) in grid.cells_of(list) {
-        near[p] = linked(c, p)
-            .map(|l| cell[l])
-            .fold((u64::MAX, 0), |(lo, hi), (a, b)| (lo.min(a), hi.max(b)));
+        near[p] = widest(&mut linked(c, p).map(|l| cell[l]));
     }
 }
 
