@@ -145,6 +145,22 @@ impl FixedSum {
         }
     }
 
+    /// 2^-e, when the terms can take the float path (see [`LaneParts`]).
+    pub fn scale(&self) -> Option<f64> {
+        self.scale
+    }
+
+    /// Adds the parts [`LaneParts::add`] made of at most [`FLUSH`] terms
+    /// in this sum's unit (with its [`FixedSum::scale`]). The same
+    /// integers as [`FixedSum::add_lanes`] of those terms, when they are
+    /// finite; else some integer, as for a sum whose terms are not all
+    /// finite.
+    #[inline(always)]
+    pub fn absorb(&mut self, l: LaneParts) {
+        let [high, low] = l.parts.map(|p| p.reduce_add() as i64 as i128);
+        self.total = self.total.wrapping_add((high << 47) + low);
+    }
+
     fn flush(&mut self) {
         // Each part is a sum of integers below 2^47, at most FLUSH of them
         // in all: below 2^53, exact (and so is this sum of the lanes').
@@ -174,6 +190,32 @@ impl FixedSum {
     pub fn fixed(mut self) -> i128 {
         self.flush();
         self.total
+    }
+}
+
+/// The parts of up to [`FLUSH`] terms, four at a time, kept in two
+/// registers: a loop that fills one per slot and hands it to
+/// [`FixedSum::absorb`] keeps its sums out of memory and takes no branch
+/// per term.
+#[derive(Debug, Clone, Copy)]
+pub struct LaneParts {
+    parts: [f64x4; 2],
+}
+
+impl LaneParts {
+    /// No terms.
+    pub const ZERO: LaneParts = LaneParts {
+        parts: [f64x4::ZERO; 2],
+    };
+
+    /// Adds the four terms of `x`, scaled by `scale` (the sum's
+    /// [`FixedSum::scale`]).
+    #[inline(always)]
+    pub fn add(&mut self, x: f64x4, scale: f64) {
+        let parts = split(x * f64x4::splat(scale), f64x4::splat, f64x4::trunc);
+        for (l, p) in self.parts.iter_mut().zip(parts) {
+            *l += p;
+        }
     }
 }
 
@@ -217,6 +259,46 @@ mod tests {
         }
         let exact = s + c;
         assert!((from_fixed(fwd, e) - exact).abs() <= 1e-15 * exact.abs().max(max));
+    }
+
+    /// Lane parts of FLUSH terms at a time, absorbed, give the integers
+    /// of the bit path, for units from the terms' own maximum and far
+    /// above it, with a sum that already holds terms of its own.
+    #[test]
+    fn lane_parts_give_the_integers_of_the_bit_path() {
+        let mut x = 0x2545f4914f6cdd1du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for max_exp in [-300, -20, 0, 7, 40, 300] {
+            for spread in [0, 60, 200] {
+                let max = 2f64.powi(max_exp) * 1.37;
+                let e = unit_exponent(max * 2f64.powi(spread / 4));
+                let mut sum = FixedSum::new(e);
+                let scale = sum.scale().expect("a unit with a float path");
+                sum.add(max / 7.0);
+                let mut want = to_fixed(max / 7.0, e);
+                for _ in 0..5 {
+                    let mut parts = LaneParts::ZERO;
+                    for _ in 0..FLUSH / 4 {
+                        let ts: [f64; 4] = std::array::from_fn(|_| {
+                            let r = next();
+                            let mant = 1.0 + (r >> 12) as f64 / (1u64 << 52) as f64;
+                            let shift = (r % (spread as u64 + 1)) as i32;
+                            let sign = if r & 1 == 1 { -1.0 } else { 1.0 };
+                            sign * max * mant / 2.0 * 2f64.powi(-shift)
+                        });
+                        want += ts.iter().map(|&t| to_fixed(t, e)).sum::<i128>();
+                        parts.add(f64x4::from(ts), scale);
+                    }
+                    sum.absorb(parts);
+                }
+                assert_eq!(sum.fixed(), want, "unit 2^{e}");
+            }
+        }
     }
 
     #[test]

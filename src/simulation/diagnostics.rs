@@ -9,9 +9,45 @@ use super::pool::in_pool;
 use super::{Diagnostics, Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
-use crate::sums::FixedSum;
+use crate::sums::{FixedSum, LaneParts, FLUSH};
 use std::sync::atomic::Ordering;
 use wide::f64x4;
+
+/// Sums the terms of the particles `from..end` into `sums` (`terms(i)`
+/// gives those of i..i + 4, per slot), `FLUSH` particles at a time with
+/// their parts in registers ([`LaneParts`]), when every slot's unit has
+/// the float path. Returns where it stopped: the rest (fewer than
+/// `FLUSH`, or all without the float path) is the caller's.
+#[inline(always)]
+fn sum_chunks<const S: usize>(
+    sums: &mut [FixedSum; S],
+    from: usize,
+    end: usize,
+    mut terms: impl FnMut(usize) -> [f64x4; S],
+) -> usize {
+    const CHUNK: usize = FLUSH as usize;
+    let mut scale = [0.0; S];
+    for (c, s) in scale.iter_mut().zip(sums.iter()) {
+        match s.scale() {
+            Some(x) => *c = x,
+            None => return from,
+        }
+    }
+    let mut i = from;
+    while i + CHUNK <= end {
+        let mut parts = [LaneParts::ZERO; S];
+        for j in (i..i + CHUNK).step_by(4) {
+            for (k, t) in terms(j).into_iter().enumerate() {
+                parts[k].add(t, scale[k]);
+            }
+        }
+        for (s, l) in sums.iter_mut().zip(parts) {
+            s.absorb(l);
+        }
+        i += CHUNK;
+    }
+    i
+}
 
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// Conserved quantities now.
@@ -103,14 +139,23 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let mut finite = [f64x4::splat(0.0).is_finite(); SLOTS];
             let mut sums = empty_in(hint);
             let mut i = r.start;
-            while i + 4 <= r.end {
+            // The canary, maxima and finiteness of particles i..i + 4, and
+            // their terms.
+            let mut observe = |i: usize| -> [f64x4; SLOTS] {
                 canary += get(&p.h, i) + get(&p.rho, i);
                 for k in 0..D {
                     canary += get(&p.pos[k], i);
                 }
-                for (k, t) in terms4(i).into_iter().enumerate() {
-                    most[k] = most[k].max(t.abs());
-                    finite[k] &= t.is_finite();
+                let t = terms4(i);
+                for k in 0..SLOTS {
+                    most[k] = most[k].max(t[k].abs());
+                    finite[k] &= t[k].is_finite();
+                }
+                t
+            };
+            i = sum_chunks(&mut sums, i, r.end, &mut observe);
+            while i + 4 <= r.end {
+                for (k, t) in observe(i).into_iter().enumerate() {
                     sums[k].add_lanes(t);
                 }
                 i += 4;
@@ -189,6 +234,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                         let r = piece(j);
                         let mut s = empty;
                         let mut i = r.start;
+                        i = sum_chunks(&mut s, i, r.end, terms4);
                         while i + 4 <= r.end {
                             for (s, t) in s.iter_mut().zip(terms4(i)) {
                                 s.add_lanes(t);
