@@ -77,6 +77,8 @@ pub struct CellGrid<T: Real, const D: usize> {
     pub half_start: Vec<u32>,
     /// See `half_start`.
     pub half_links: Vec<Link>,
+    /// Per piece of cells, its half links while `link` makes them.
+    link_pieces: Vec<Vec<Link>>,
     /// Per occupied cell, all its links (its half links and the half links
     /// of other cells to it, inverted): `full_links[full_start[p]..
     /// full_start[p + 1]]`; built on demand by [`CellGrid::build_full_links`].
@@ -150,6 +152,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             occupied_pos: Vec::new(),
             half_start: Vec::new(),
             half_links: Vec::new(),
+            link_pieces: Vec::new(),
             full_start: Vec::new(),
             full_links: Vec::new(),
             full_fill: Vec::new(),
@@ -492,19 +495,33 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// the sorted order.
     pub fn link(&mut self, h: &[T], margin: f64) {
         self.reaches(h, margin);
-        // Count, then fill: the same links in the same order for any split.
+        // In pieces of LINK_PIECE cells, in parallel: each piece's links
+        // into its own buffer and every cell's count, then the counts
+        // summed and the buffers joined in order: the same links in the
+        // same order for any split, from one walk of each stencil.
+        const LINK_PIECE: usize = 1024;
         let mut start = std::mem::take(&mut self.half_start);
         let mut links = std::mem::take(&mut self.half_links);
+        let mut pieces = std::mem::take(&mut self.link_pieces);
+        let cells = self.occupied.len();
+        if pieces.len() < cells.div_ceil(LINK_PIECE) {
+            pieces.resize_with(cells.div_ceil(LINK_PIECE), Vec::new);
+        }
+        start.clear();
+        start.resize(cells, 0);
         let grid = &*self;
-        grid.occupied
-            .par_iter()
-            .with_min_len(1024)
-            .map(|&c| {
-                let mut k = 0u32;
-                grid.half_links_of(c as usize, |_| k += 1);
-                k
-            })
-            .collect_into_vec(&mut start);
+        start
+            .par_chunks_mut(LINK_PIECE)
+            .zip(pieces.par_iter_mut())
+            .zip(grid.occupied.par_chunks(LINK_PIECE))
+            .for_each(|((counts, piece), occupied)| {
+                piece.clear();
+                for (k, &c) in counts.iter_mut().zip(occupied) {
+                    let before = piece.len();
+                    grid.half_links_of(c as usize, |l| piece.push(l));
+                    *k = (piece.len() - before) as u32;
+                }
+            });
         let mut sum = 0u32;
         for s in start.iter_mut() {
             let k = *s;
@@ -513,8 +530,11 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
         start.push(sum);
         links.clear();
-        links.resize(sum as usize, Link { cell: 0, image: 0 });
-        grid.fill_half_links(&mut links, &grid.occupied, &start);
+        links.reserve(sum as usize);
+        for piece in &pieces[..cells.div_ceil(LINK_PIECE)] {
+            links.extend_from_slice(piece);
+        }
+        self.link_pieces = pieces;
         self.half_start = start;
         self.half_links = links;
         self.renew_generation();
@@ -537,28 +557,6 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// before it (then links made before it still join the right cells).
     pub fn same_cells(&self) -> bool {
         self.same_occupied
-    }
-
-    /// Writes the half links of `cells` (consecutive occupied cells) into
-    /// `links`, which starts at the first one's `start`; in parallel by
-    /// halves (each cell's links are its own, so any split gives the same).
-    fn fill_half_links(&self, links: &mut [Link], cells: &[u32], start: &[u32]) {
-        if cells.len() > 1024 {
-            let mid = cells.len() / 2;
-            let (l0, l1) = links.split_at_mut((start[mid] - start[0]) as usize);
-            rayon::join(
-                || self.fill_half_links(l0, &cells[..mid], &start[..=mid]),
-                || self.fill_half_links(l1, &cells[mid..], &start[mid..]),
-            );
-            return;
-        }
-        for (j, &c) in cells.iter().enumerate() {
-            let mut k = (start[j] - start[0]) as usize;
-            self.half_links_of(c as usize, |l| {
-                links[k] = l;
-                k += 1;
-            });
-        }
     }
 
     /// Calls `f` with every half link of occupied cell `cell`: the cells B
