@@ -261,18 +261,28 @@ mod tests {
         assert!((from_fixed(fwd, e) - exact).abs() <= 1e-15 * exact.abs().max(max));
     }
 
+    /// Pseudo-random terms from `seed` (xorshift): `term(max, spread)` has
+    /// either sign, a random significand and a magnitude between max / 2
+    /// and 2^-spread of that.
+    fn random_terms(seed: u64) -> impl FnMut(f64, i32) -> f64 {
+        let mut x = seed;
+        move |max, spread| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let mant = 1.0 + (x >> 12) as f64 / (1u64 << 52) as f64;
+            let shift = (x % (spread as u64 + 1)) as i32;
+            let sign = if x & 1 == 1 { -1.0 } else { 1.0 };
+            sign * max * mant / 2.0 * 2f64.powi(-shift)
+        }
+    }
+
     /// Lane parts of FLUSH terms at a time, absorbed, give the integers
     /// of the bit path, for units from the terms' own maximum and far
     /// above it, with a sum that already holds terms of its own.
     #[test]
     fn lane_parts_give_the_integers_of_the_bit_path() {
-        let mut x = 0x2545f4914f6cdd1du64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut term = random_terms(0x2545f4914f6cdd1d);
         for max_exp in [-300, -20, 0, 7, 40, 300] {
             for spread in [0, 60, 200] {
                 let max = 2f64.powi(max_exp) * 1.37;
@@ -284,13 +294,7 @@ mod tests {
                 for _ in 0..5 {
                     let mut parts = LaneParts::ZERO;
                     for _ in 0..FLUSH / 4 {
-                        let ts: [f64; 4] = std::array::from_fn(|_| {
-                            let r = next();
-                            let mant = 1.0 + (r >> 12) as f64 / (1u64 << 52) as f64;
-                            let shift = (r % (spread as u64 + 1)) as i32;
-                            let sign = if r & 1 == 1 { -1.0 } else { 1.0 };
-                            sign * max * mant / 2.0 * 2f64.powi(-shift)
-                        });
+                        let ts: [f64; 4] = std::array::from_fn(|_| term(max, spread));
                         want += ts.iter().map(|&t| to_fixed(t, e)).sum::<i128>();
                         parts.add(f64x4::from(ts), scale);
                     }
@@ -306,13 +310,7 @@ mod tests {
         // Terms over many magnitudes and both signs, against units from
         // their own maximum and from maxima far above them; one term at a
         // time and all of them, across the flushes.
-        let mut x = 0x9e3779b97f4a7c15u64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut term = random_terms(0x9e3779b97f4a7c15);
         for max_exp in [-1030, -300, -60, -20, -1, 0, 1, 7, 40, 300, 1000] {
             let max = 2f64.powi(max_exp) * 1.37;
             for spread in [0, 10, 60, 100, 200] {
@@ -329,11 +327,7 @@ mod tests {
                     3000
                 };
                 for j in 0..count {
-                    let r = next();
-                    let mant = 1.0 + (r >> 12) as f64 / (1u64 << 52) as f64;
-                    let shift = (r % (spread as u64 + 1)) as i32;
-                    let sign = if r & 1 == 1 { -1.0 } else { 1.0 };
-                    let t = sign * max * mant / 2.0 * 2f64.powi(-shift);
+                    let t = term(max, spread);
                     want += to_fixed(t, e);
                     // Every fourth term with three others in lanes.
                     if j % 4 == 0 {
