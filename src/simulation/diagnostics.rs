@@ -138,7 +138,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let mut most = [f64x4::splat(0.0); SLOTS];
             let mut finite = [f64x4::splat(0.0).is_finite(); SLOTS];
             let mut sums = empty_in(hint);
-            let mut i = r.start;
             // The canary, maxima and finiteness of particles i..i + 4, and
             // their terms.
             let mut observe = |i: usize| -> [f64x4; SLOTS] {
@@ -153,7 +152,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 }
                 t
             };
-            i = sum_chunks(&mut sums, i, r.end, &mut observe);
+            let mut i = sum_chunks(&mut sums, r.start, r.end, &mut observe);
             while i + 4 <= r.end {
                 for (k, t) in observe(i).into_iter().enumerate() {
                     sums[k].add_lanes(t);
@@ -233,8 +232,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     .map(|j| {
                         let r = piece(j);
                         let mut s = empty;
-                        let mut i = r.start;
-                        i = sum_chunks(&mut s, i, r.end, terms4);
+                        let mut i = sum_chunks(&mut s, r.start, r.end, terms4);
                         while i + 4 <= r.end {
                             for (s, t) in s.iter_mut().zip(terms4(i)) {
                                 s.add_lanes(t);
