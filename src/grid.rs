@@ -504,8 +504,9 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let mut links = std::mem::take(&mut self.half_links);
         let mut pieces = std::mem::take(&mut self.link_pieces);
         let cells = self.occupied.len();
-        if pieces.len() < cells.div_ceil(LINK_PIECE) {
-            pieces.resize_with(cells.div_ceil(LINK_PIECE), Vec::new);
+        let used = cells.div_ceil(LINK_PIECE);
+        if pieces.len() < used {
+            pieces.resize_with(used, Vec::new);
         }
         start.clear();
         start.resize(cells, 0);
@@ -531,7 +532,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         start.push(sum);
         links.clear();
         links.reserve(sum as usize);
-        for piece in &pieces[..cells.div_ceil(LINK_PIECE)] {
+        for piece in &pieces[..used] {
             links.extend_from_slice(piece);
         }
         self.link_pieces = pieces;
