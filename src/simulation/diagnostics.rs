@@ -136,7 +136,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let r = piece(j);
             let mut canary = f64x4::splat(0.0);
             let mut most = [f64x4::splat(0.0); SLOTS];
-            let mut finite = [f64x4::splat(0.0).is_finite(); SLOTS];
+            // Per slot the sum of every term times zero: zero while the
+            // terms are finite, NaN from the first that is not. (Plain
+            // arithmetic: a mask kept with `&=`, or a NaN-aware max, is
+            // compiled into masked stores, which cost AMD cores many
+            // cycles each.)
+            let mut zero = [f64x4::splat(0.0); SLOTS];
             let mut sums = empty_in(hint);
             // The canary, maxima and finiteness of particles i..i + 4, and
             // their terms.
@@ -147,8 +152,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 }
                 let t = terms4(i);
                 for k in 0..SLOTS {
-                    most[k] = most[k].max(t[k].abs());
-                    finite[k] &= t[k].is_finite();
+                    // Where a term is NaN the maximum may miss it: `zero`
+                    // does not.
+                    most[k] = most[k].fast_max(t[k].abs());
+                    zero[k] += t[k] * f64x4::splat(0.0);
                 }
                 t
             };
@@ -161,7 +168,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
             let mut c = canary.reduce_add();
             let mut m: [f64; SLOTS] = std::array::from_fn(|k| {
-                if finite[k].all() {
+                if zero[k].is_finite().all() {
                     most[k].to_array().into_iter().fold(0.0, f64::max)
                 } else {
                     f64::NAN

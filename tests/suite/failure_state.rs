@@ -4,7 +4,7 @@
 use simd_sph::density::Density;
 use simd_sph::engine::{self, Geometry};
 use simd_sph::grid::CellGrid;
-use simd_sph::{ic, Config, Error, Simulation};
+use simd_sph::{ic, Config, Error, Particles, Simulation};
 
 fn sedov(n: usize) -> Simulation<f64, 2> {
     let setup = ic::sedov::<f64, 2>(n, 1.0, 1.0, 5.0 / 3.0).unwrap();
@@ -117,6 +117,38 @@ fn nan_mid_run_is_named_in_the_step_it_appears() {
             );
         }
         Ok(_) => panic!("an infinite u went unnoticed"),
+    }
+}
+
+/// The diagnostics of a state holding a NaN velocity or an infinite u are
+/// NaN in the sums that term enters (not a sum with it dropped, nor the
+/// garbage its bits would make), and as before in the others: for a
+/// particle anywhere in the order, the four-particle loops and the tail.
+#[test]
+fn diagnostics_are_nan_where_a_term_is_not_finite() {
+    let mut sim = sedov(32);
+    sim.step().unwrap();
+    let clean = sim.diagnostics();
+    // v_y and u of particle i, current and predicted (mid-block the
+    // diagnostics read the predicted ones).
+    type Four = (f64, f64, f64, f64);
+    let get = |p: &Particles<f64, 2>, i: usize| (p.vel[1][i], p.vel_pred[1][i], p.u[i], p.u_pred[i]);
+    let put = |p: &mut Particles<f64, 2>, i: usize, s: Four| {
+        (p.vel[1][i], p.vel_pred[1][i], p.u[i], p.u_pred[i]) = s;
+    };
+    let n = sim.particles.len();
+    for i in [0, 5, n / 2 + 3, n - 1] {
+        let s = get(&sim.particles, i);
+        put(&mut sim.particles, i, (f64::NAN, f64::NAN, s.2, s.3));
+        let d = sim.diagnostics();
+        assert!(d.momentum[1].is_nan() && d.kinetic.is_nan(), "particle {i}: {d:?}");
+        assert_eq!((d.mass, d.thermal), (clean.mass, clean.thermal), "particle {i}");
+        put(&mut sim.particles, i, (s.0, s.1, f64::INFINITY, f64::INFINITY));
+        let d = sim.diagnostics();
+        assert!(d.thermal.is_nan(), "particle {i}: {d:?}");
+        assert_eq!(d.kinetic, clean.kinetic, "particle {i}");
+        put(&mut sim.particles, i, s);
+        assert_eq!(sim.diagnostics(), clean, "particle {i} put back");
     }
 }
 
