@@ -257,7 +257,7 @@ fn load_lanes<V: Num>(f: &[V::Scalar], start: usize) -> V {
 /// the lanes inside `s` are written.
 #[inline(always)]
 fn add_lanes<V: Num>(s: &mut [V::Scalar], off: usize, v: V, is_max: bool) {
-    let combine = |old: V| if is_max { old.max(v) } else { old + v };
+    let combine = |old: V| if is_max { old.larger(v) } else { old + v };
     if off + V::LANES <= s.len() {
         combine(V::load(s, off)).store(s, off);
     } else {
@@ -271,10 +271,11 @@ fn add_lanes<V: Num>(s: &mut [V::Scalar], off: usize, v: V, is_max: bool) {
 
 #[inline(always)]
 /// Slot k of two sums combined: maximum for `is_max` slots, else sum
-/// (scalars and lanes alike).
+/// (scalars and lanes alike). `x` is the running one, never NaN: a NaN
+/// `y` is dropped, as by `max`.
 fn combine<V: Num, A: Accum<V>>(k: usize, x: V, y: V) -> V {
     if A::is_max(k) {
-        x.max(y)
+        x.larger(y)
     } else {
         x + y
     }
@@ -503,7 +504,8 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T,
         for d in dx {
             r2 += d * d;
         }
-        let hm = self.h[g].max(b.h);
+        // No h is NaN (the lanes past an array's end hold zero).
+        let hm = self.h[g].larger(b.h);
         (V::and(r2.lt(hm * hm), b.lanes), dx, r2)
     }
 

@@ -54,6 +54,12 @@ macro_rules! lanes_num {
                 <$v>::max(self, o)
             }
             #[inline(always)]
+            fn larger(self, o: Self) -> Self {
+                // vmaxps o, self on x86: o where o > self, else self (a
+                // NaN in either gives self).
+                <$v>::fast_max(o, self)
+            }
+            #[inline(always)]
             fn min(self, o: Self) -> Self {
                 <$v>::min(self, o)
             }
@@ -187,6 +193,50 @@ mod tests {
         assert_eq!(picked.reduce_add().to_f64(), (n - 2) as f64);
         assert!(!V::any(V::lane_range(n, n + 3)));
         assert_eq!(v.reduce_max(), q[n - 1]);
+    }
+
+    /// `larger` is `max` for a running maximum that is not NaN, lane by
+    /// lane and on the scalars: numbers of both signs, ties, infinities,
+    /// and a NaN `o`, which leaves `self`.
+    fn larger_is_max_of_a_number<V: Num>()
+    where
+        V::Scalar: crate::real::Real,
+    {
+        use crate::real::Real;
+        let n = V::LANES;
+        let values = [-2.5, -0.0, 0.0, 1.0, 3.0, f64::INFINITY, f64::NEG_INFINITY];
+        let mut with_nan = values.to_vec();
+        with_nan.push(f64::NAN);
+        let lane = |f: &dyn Fn(usize) -> f64| -> Vec<V::Scalar> {
+            (0..n).map(|i| V::Scalar::from_f64(f(i))).collect()
+        };
+        for shift in 0..with_nan.len() {
+            let x = lane(&|i| values[i % values.len()]);
+            let o = lane(&|i| with_nan[(i + shift) % with_nan.len()]);
+            let mut got = vec![V::Scalar::default(); n];
+            V::load(&x, 0).larger(V::load(&o, 0)).store(&mut got, 0);
+            for i in 0..n {
+                let want = if o[i].to_f64().is_nan() { x[i] } else { x[i].max(o[i]) };
+                let scalar = x[i].larger(o[i]);
+                for (what, g) in [("lanes", got[i]), ("scalar", scalar)] {
+                    // Equal as numbers (a tie of zeros may give either sign).
+                    assert!(
+                        g == want,
+                        "{what} lane {i}: larger({:?}, {:?}) = {g:?}",
+                        x[i],
+                        o[i]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn larger_is_max_where_self_is_a_number() {
+        larger_is_max_of_a_number::<f32x8>();
+        larger_is_max_of_a_number::<f32x16>();
+        larger_is_max_of_a_number::<f64x4>();
+        larger_is_max_of_a_number::<f64x8>();
     }
 
     #[test]

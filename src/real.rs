@@ -40,6 +40,13 @@ pub trait Num:
     fn sqrt(self) -> Self;
     /// Lane-wise maximum.
     fn max(self, o: Self) -> Self;
+    /// Lane-wise `o` where it is larger, else `self` (also where `o` is
+    /// NaN): the maximum wherever `self` is not NaN, as for a running
+    /// maximum that starts from a number. One instruction on lanes, where
+    /// `max`, which also takes care of a NaN `self`, costs a compare and a
+    /// blend more, and a masked store (slow on AMD) when the result goes
+    /// back where `self` came from.
+    fn larger(self, o: Self) -> Self;
     /// Lane-wise minimum.
     fn min(self, o: Self) -> Self;
     /// `self * a + b`, fused where the target has FMA.
@@ -130,6 +137,12 @@ macro_rules! scalar_num {
             }
             #[inline(always)]
             fn max(self, o: Self) -> Self {
+                <$t>::max(self, o)
+            }
+            #[inline(always)]
+            fn larger(self, o: Self) -> Self {
+                // `max` itself (the same for a self that is not NaN): as a
+                // branch, loops of it vectorise into masked stores.
                 <$t>::max(self, o)
             }
             #[inline(always)]
