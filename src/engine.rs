@@ -241,7 +241,7 @@ pub fn gather_one<T: Real, const D: usize, I: Interaction<T, D>>(
 /// `LANES` values of field `f` from `start`; lanes past the end of the array
 /// are zero (they always lie past a cell's end too, so they are masked).
 #[inline(always)]
-fn load_lanes<V: Num>(f: &[V::Scalar], start: usize) -> V {
+pub(crate) fn load_lanes<V: Num>(f: &[V::Scalar], start: usize) -> V {
     if start + V::LANES <= f.len() {
         V::load(f, start)
     } else {

@@ -107,6 +107,10 @@ macro_rules! lanes_num {
                 m.to_bitmask().count_ones() as usize
             }
             #[inline(always)]
+            fn bits(m: $v) -> u32 {
+                m.to_bitmask()
+            }
+            #[inline(always)]
             fn rsqrt(self) -> Self {
                 FastRsqrt::fast_rsqrt(self)
             }

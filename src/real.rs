@@ -70,6 +70,8 @@ pub trait Num:
     fn any(m: Self::Mask) -> bool;
     /// How many lanes of `m` are set (the engine's lane-use count).
     fn count(m: Self::Mask) -> usize;
+    /// The lanes of `m` as bits (lane i set: bit i), to visit them in order.
+    fn bits(m: Self::Mask) -> u32;
     /// 1 / sqrt(self): exact on scalars and f64 lanes; on f32 lanes the
     /// hardware estimate refined by one Newton step (relative error ~1e-7,
     /// one multiply chain instead of a square root and a division).
@@ -194,6 +196,10 @@ macro_rules! scalar_num {
             #[inline(always)]
             fn count(m: bool) -> usize {
                 usize::from(m)
+            }
+            #[inline(always)]
+            fn bits(m: bool) -> u32 {
+                u32::from(m)
             }
         }
 

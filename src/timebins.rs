@@ -27,7 +27,8 @@
 use crate::domain::Domain;
 use crate::grid::{CellGrid, Link};
 use crate::particles::Particles;
-use crate::real::Real;
+use crate::engine::load_lanes;
+use crate::real::{Num, Real};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
@@ -230,9 +231,10 @@ pub fn cell_spans<T: Real, const D: usize>(
 
 /// Calls `f(b)` for every b within max(h_a, h_b) of a (a itself included)
 /// for which `wanted(b)`, in the cells c (a's own and those linked to it)
-/// where `visit(c)`. `wanted` is asked first: it is a load and a compare,
-/// the distance is not, and most particles of a visited cell are not
-/// wanted.
+/// where `visit(c)`, in the order of the cells and of the particles in
+/// them. The distances of a cell's particles are taken on lanes, a vector
+/// of them at a time (the same operations as one at a time, so the same
+/// bits), and `wanted` is asked of those within reach only.
 fn each_neighbour<T: Real, const D: usize>(
     grid: &CellGrid<T, D>,
     pos: &[Vec<T>; D],
@@ -242,8 +244,10 @@ fn each_neighbour<T: Real, const D: usize>(
     wanted: impl Fn(usize) -> bool,
     mut f: impl FnMut(usize),
 ) {
-    let xa: [T; D] = std::array::from_fn(|k| pos[k][a]);
-    let ha = h[a];
+    type Lanes<T> = <T as Real>::Lanes;
+    let n = <Lanes<T> as Num>::LANES;
+    let xa: [Lanes<T>; D] = std::array::from_fn(|k| Lanes::<T>::splat(pos[k][a]));
+    let ha = Lanes::<T>::splat(h[a]);
     let cell = grid.cell_of[a] as usize;
     let p = grid.occupied_pos[cell] as usize;
     let own = Link {
@@ -255,19 +259,28 @@ fn each_neighbour<T: Real, const D: usize>(
             continue;
         }
         let shift = grid.shift(l.image);
-        for b in grid.range(l.cell as usize) {
-            if !wanted(b) {
-                continue;
-            }
-            let mut r2 = T::splat(Default::default());
+        let range = grid.range(l.cell as usize);
+        let mut start = range.start;
+        while start < range.end {
+            let mut r2 = Lanes::<T>::splat(T::splat(Default::default()));
             for k in 0..D {
-                let d = xa[k] - (pos[k][b] + shift[k]);
+                let x = load_lanes::<Lanes<T>>(&pos[k], start) + Lanes::<T>::splat(shift[k]);
+                let d = xa[k] - x;
                 r2 += d * d;
             }
-            let hm = ha.max(h[b]);
-            if r2 < hm * hm {
-                f(b);
+            // No h is NaN (lanes past the array's end hold zero, and
+            // those past the cell's end are not looked at).
+            let hm = ha.larger(load_lanes::<Lanes<T>>(h, start));
+            let lanes = Lanes::<T>::lane_range(0, range.end - start);
+            let mut near = Lanes::<T>::bits(Lanes::<T>::and(r2.lt(hm * hm), lanes));
+            while near != 0 {
+                let b = start + near.trailing_zeros() as usize;
+                near &= near - 1;
+                if wanted(b) {
+                    f(b);
+                }
             }
+            start += n;
         }
     }
 }
