@@ -518,9 +518,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.updating.clear();
         match self.block {
             Some(b) => {
-                let end = &self.particles.step_end;
-                self.updating
-                    .extend(owned.filter(|&i| end[i as usize] == b.tick));
+                // Eight at a time, each eight tested whole first (a
+                // compare of vectors): most hold no particle whose step
+                // ends now.
+                const CHUNK: usize = 8;
+                let end = &self.particles.step_end[owned.start as usize..owned.end as usize];
+                for (j, c) in end.chunks(CHUNK).enumerate() {
+                    if c.iter().fold(false, |any, &e| any | (e == b.tick)) {
+                        let first = owned.start + (j * CHUNK) as u32;
+                        let ends = (first..).zip(c).filter(|&(_, &e)| e == b.tick);
+                        self.updating.extend(ends.map(|(i, _)| i));
+                    }
+                }
             }
             None => self.updating.extend(owned),
         }
