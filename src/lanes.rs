@@ -220,7 +220,11 @@ mod tests {
             let mut got = vec![V::Scalar::default(); n];
             V::load(&x, 0).larger(V::load(&o, 0)).store(&mut got, 0);
             for i in 0..n {
-                let want = if o[i].to_f64().is_nan() { x[i] } else { x[i].max(o[i]) };
+                let want = if o[i].to_f64().is_nan() {
+                    x[i]
+                } else {
+                    x[i].max(o[i])
+                };
                 let scalar = x[i].larger(o[i]);
                 for (what, g) in [("lanes", got[i]), ("scalar", scalar)] {
                     // Equal as numbers (a tie of zeros may give either sign).

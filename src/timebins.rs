@@ -25,9 +25,9 @@
 //! Dalla Vecchia 2012), so energy is not lost.
 
 use crate::domain::Domain;
+use crate::engine::load_lanes;
 use crate::grid::{CellGrid, Link};
 use crate::particles::Particles;
-use crate::engine::load_lanes;
 use crate::real::{Num, Real};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

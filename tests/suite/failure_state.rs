@@ -132,7 +132,8 @@ fn diagnostics_are_nan_where_a_term_is_not_finite() {
     // v_y and u of particle i, current and predicted (mid-block the
     // diagnostics read the predicted ones).
     type Four = (f64, f64, f64, f64);
-    let get = |p: &Particles<f64, 2>, i: usize| (p.vel[1][i], p.vel_pred[1][i], p.u[i], p.u_pred[i]);
+    let get =
+        |p: &Particles<f64, 2>, i: usize| (p.vel[1][i], p.vel_pred[1][i], p.u[i], p.u_pred[i]);
     let put = |p: &mut Particles<f64, 2>, i: usize, s: Four| {
         (p.vel[1][i], p.vel_pred[1][i], p.u[i], p.u_pred[i]) = s;
     };
@@ -141,9 +142,20 @@ fn diagnostics_are_nan_where_a_term_is_not_finite() {
         let s = get(&sim.particles, i);
         put(&mut sim.particles, i, (f64::NAN, f64::NAN, s.2, s.3));
         let d = sim.diagnostics();
-        assert!(d.momentum[1].is_nan() && d.kinetic.is_nan(), "particle {i}: {d:?}");
-        assert_eq!((d.mass, d.thermal), (clean.mass, clean.thermal), "particle {i}");
-        put(&mut sim.particles, i, (s.0, s.1, f64::INFINITY, f64::INFINITY));
+        assert!(
+            d.momentum[1].is_nan() && d.kinetic.is_nan(),
+            "particle {i}: {d:?}"
+        );
+        assert_eq!(
+            (d.mass, d.thermal),
+            (clean.mass, clean.thermal),
+            "particle {i}"
+        );
+        put(
+            &mut sim.particles,
+            i,
+            (s.0, s.1, f64::INFINITY, f64::INFINITY),
+        );
         let d = sim.diagnostics();
         assert!(d.thermal.is_nan(), "particle {i}: {d:?}");
         assert_eq!(d.kinetic, clean.kinetic, "particle {i}");
