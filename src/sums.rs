@@ -64,7 +64,7 @@ pub struct FixedSum {
     scale: Option<f64>,
     parts: [f64; 2],
     /// The same parts, four terms at a time ([`FixedSum::add_lanes`]).
-    lanes: [f64x4; 2],
+    lanes: LaneParts,
     pending: u32,
     total: i128,
 }
@@ -98,7 +98,7 @@ impl FixedSum {
             e,
             scale,
             parts: [0.0; 2],
-            lanes: [f64x4::splat(0.0); 2],
+            lanes: LaneParts::ZERO,
             pending: 0,
             total: 0,
         }
@@ -110,10 +110,7 @@ impl FixedSum {
     pub fn add_lanes(&mut self, x: f64x4) {
         match self.scale {
             Some(scale) if x.is_finite().all() => {
-                let parts = split(x * f64x4::splat(scale), f64x4::splat, f64x4::trunc);
-                for (l, p) in self.lanes.iter_mut().zip(parts) {
-                    *l += p;
-                }
+                self.lanes.add(x, scale);
                 self.pending += 4;
                 if self.pending >= FLUSH {
                     self.flush();
@@ -165,10 +162,10 @@ impl FixedSum {
         // Each part is a sum of integers below 2^47, at most FLUSH of them
         // in all: below 2^53, exact (and so is this sum of the lanes').
         let mut sums = [0i128; 2];
-        for ((s, p), l) in sums.iter_mut().zip(self.parts).zip(self.lanes) {
+        for ((s, p), l) in sums.iter_mut().zip(self.parts).zip(self.lanes.parts) {
             *s = p as i64 as i128 + l.reduce_add() as i64 as i128;
         }
-        self.lanes = [f64x4::splat(0.0); 2];
+        self.lanes = LaneParts::ZERO;
         let part = (sums[0] << 47) + sums[1];
         // Wrapping: exact for terms in range (the sums' bound), and no
         // panic for a sum in a unit too small, which is then not used.
