@@ -113,15 +113,12 @@ pub fn woken_end(now: u64, cap: u64) -> u64 {
 /// The limiter over the particles of `list` (whose steps end now): each
 /// takes no step longer than `ratio` times the shortest step among its
 /// neighbours (`span` holds every particle's step length, the listed ones'
-/// candidates included), written into `steps` (aligned with `list`); and
-/// `wake[j]` (and `woke`) is set for every particle j outside the list
-/// whose step is longer than `ratio` times a listed neighbour's new one:
-/// to the shortest such `ratio` times the new step ([`NOT_WOKEN`] if none). Neighbours are
-/// the pairs within the larger support radius (the passes' criterion).
-/// `spans` (from [`cell_spans`]) holds the (shortest, longest) span of
-/// every cell and of every listed particle's neighbourhood of cells:
-/// cells that cannot change the answer are skipped without looking at
-/// their particles, and a walk none of whose cells can, is not taken.
+/// candidates included), written into `steps` (aligned with `list`).
+/// Neighbours are the pairs within the larger support radius (the passes'
+/// criterion). `spans` (from [`cell_spans`]) holds the (shortest, longest)
+/// span of every cell and of every listed particle's neighbourhood of
+/// cells: cells that cannot change the answer are skipped without looking
+/// at their particles, and a walk none of whose cells can, is not taken.
 /// Needs the grid's full links. The result does not depend on the split.
 #[allow(clippy::too_many_arguments)]
 pub fn limit<T: Real, const D: usize>(
@@ -133,9 +130,6 @@ pub fn limit<T: Real, const D: usize>(
     spans: &CellSpans,
     ratio: f64,
     steps: &mut Vec<u64>,
-    wake: &[AtomicU64],
-    woke: &AtomicBool,
-    is_listed: impl Fn(usize) -> bool + Sync,
 ) {
     assert!(
         grid.has_full_links(),
@@ -143,11 +137,11 @@ pub fn limit<T: Real, const D: usize>(
     );
     let cell_span = &spans.cell;
     list.par_iter()
-        .with_min_len(256)
+        .with_min_len(LIMIT_MIN_LEN)
         .map(|&a| {
             let a = a as usize;
             // What a's own cell and its links hold: most particles need
-            // neither walk.
+            // no walk.
             let near = spans.near[grid.occupied_pos[grid.cell_of[a] as usize] as usize];
             let shortest = std::cell::Cell::new(span[a]);
             if near.0 < span[a] {
@@ -161,7 +155,45 @@ pub fn limit<T: Real, const D: usize>(
                     |b| shortest.set(span[b]),
                 );
             }
-            let step = span[a].min(ratio_cap(shortest.get(), ratio));
+            span[a].min(ratio_cap(shortest.get(), ratio))
+        })
+        .collect_into_vec(steps);
+}
+
+/// The wake-ups of the limiter's final steps (`steps`, aligned with
+/// `list`, as [`limit`] gave them and `span` holds them): `wake[j]` (and
+/// `woke`) is set for every particle j not `is_listed` whose step is
+/// longer than `ratio` times a listed neighbour's step, to the shortest
+/// such `ratio` times the step ([`NOT_WOKEN`] if none). Taken once, after
+/// the limiter's rounds: the other particles' steps do not change in
+/// them, and a round's steps are never shorter than the final ones, so
+/// the final steps wake the same particles to the same caps as all the
+/// rounds would. `spans` as for [`limit`] with the final steps.
+#[allow(clippy::too_many_arguments)]
+pub fn wake_neighbours<T: Real, const D: usize>(
+    grid: &CellGrid<T, D>,
+    pos: &[Vec<T>; D],
+    h: &[T],
+    list: &[u32],
+    steps: &[u64],
+    span: &[u64],
+    spans: &CellSpans,
+    ratio: f64,
+    wake: &[AtomicU64],
+    woke: &AtomicBool,
+    is_listed: impl Fn(usize) -> bool + Sync,
+) {
+    assert!(
+        grid.has_full_links(),
+        "limiter without the grid's full links"
+    );
+    let cell_span = &spans.cell;
+    list.par_iter()
+        .zip(steps.par_iter())
+        .with_min_len(LIMIT_MIN_LEN)
+        .for_each(|(&a, &step)| {
+            let a = a as usize;
+            let near = spans.near[grid.occupied_pos[grid.cell_of[a] as usize] as usize];
             let cap = ratio_cap(step, ratio);
             if near.1 > cap {
                 each_neighbour(
@@ -177,10 +209,12 @@ pub fn limit<T: Real, const D: usize>(
                     },
                 );
             }
-            step
-        })
-        .collect_into_vec(steps);
+        });
 }
+
+/// The least number of listed particles per parallel piece of the
+/// limiter's walks.
+const LIMIT_MIN_LEN: usize = 256;
 
 /// The (shortest, longest) spans [`limit`] reads: per cell (`cell`,
 /// indexed by cell) and per occupied cell's neighbourhood, itself and

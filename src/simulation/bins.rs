@@ -293,8 +293,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
         // Rounds until no step changes: particles updated together limit
         // each other in chains (a cold particle two neighbours from a hot
-        // one). A round's wake-ups are kept: its steps are never shorter
-        // than the final ones, so whom it wakes the final steps wake too.
+        // one). Then the wake-ups, once, with the final steps (see
+        // `timebins::wake_neighbours`).
         for _ in 0..=64 {
             if self.dist.is_some() {
                 // The ghosts' steps as their owners have them this round.
@@ -304,23 +304,15 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             }
             timebins::cell_spans(&self.grid, &self.span, &self.updating, &mut self.spans);
             let p = &self.particles;
-            let (grid, span, spans, list, steps, wake, woke) = (
+            let (grid, span, spans, list, steps) = (
                 &self.grid,
                 &self.span,
                 &self.spans,
                 &self.updating,
                 &mut self.new_steps,
-                &self.wake,
-                &self.woke,
             );
-            let listed = |b: usize| match self.block {
-                Some(bl) => p.step_end[b] == bl.tick,
-                None => true,
-            };
             in_pool(&self.pool, || {
-                timebins::limit(
-                    grid, &p.pos, &p.h, list, span, spans, ratio, steps, wake, woke, listed,
-                )
+                timebins::limit(grid, &p.pos, &p.h, list, span, spans, ratio, steps)
             });
             let mut changed = false;
             for (&i, &s) in self.updating.iter().zip(&self.new_steps) {
@@ -335,6 +327,26 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 break;
             }
         }
+        let Some(block) = self.block else {
+            // Opening a block: every particle is listed, nobody to wake.
+            return;
+        };
+        let p = &self.particles;
+        let listed = |b: usize| p.step_end[b] == block.tick;
+        let (grid, span, spans, list, steps, wake, woke) = (
+            &self.grid,
+            &self.span,
+            &self.spans,
+            &self.updating,
+            &self.new_steps,
+            &self.wake,
+            &self.woke,
+        );
+        in_pool(&self.pool, || {
+            timebins::wake_neighbours(
+                grid, &p.pos, &p.h, list, steps, span, spans, ratio, wake, woke, listed,
+            )
+        });
     }
 
     /// The next step of every particle whose step ended now: its own
