@@ -732,7 +732,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                 }
             });
         self.keys = keys;
-        if self.keys.par_windows(2).all(|w| w[0] <= w[1]) {
+        let keys = &self.keys;
+        let ordered = keys.par_chunks(PIECE).enumerate().all(|(j, c)| {
+            let after_last = j == 0 || keys[j * PIECE - 1] <= c[0];
+            after_last & c.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]))
+        });
+        if ordered {
             // Already in order (a gas that did not move across cells).
             let moved = self.cell_of != self.sorted_cells || self.cell_start.is_empty();
             if moved {
@@ -742,14 +747,23 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             }
             return moved;
         }
-        if self.keys.par_iter().all(|&k| k < 1 << 32) {
+        let narrow =
+            (self.keys.par_chunks(PIECE)).all(|c| c.iter().fold(true, |ok, &k| ok & (k < 1 << 32)));
+        if narrow {
             // Key and index in one u64: sorts the same as (key, index)
             // pairs, in half the memory and time. The packed values are
             // distinct, so the parallel sort has one possible result.
+            // In pieces, each a plain loop (which vectorises; rayon's
+            // enumerate per item does not).
             self.keys
-                .par_iter_mut()
+                .par_chunks_mut(PIECE)
                 .enumerate()
-                .for_each(|(i, k)| *k = (*k << 32) | i as u64);
+                .for_each(|(j, keys)| {
+                    let first = (j * PIECE) as u64;
+                    for (i, k) in (first..).zip(keys.iter_mut()) {
+                        *k = (*k << 32) | i;
+                    }
+                });
             if !self.merge_moved() {
                 self.keys.par_sort_unstable();
                 self.keys

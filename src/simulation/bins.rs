@@ -582,11 +582,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 .map(|i| i as u32),
         );
         let cell_of = &grid.cell_of;
-        if !updated
-            .windows(2)
-            .all(|w| (cell_of[w[0] as usize], w[0]) < (cell_of[w[1] as usize], w[1]))
-        {
-            updated.sort_unstable_by_key(|&i| (cell_of[i as usize], i));
+        // By the cells' places in memory: in one process the updated
+        // particles come so already (in index order), and no sort is needed.
+        let place = |i: u32| (grid.cell_start[cell_of[i as usize] as usize], i);
+        if !updated.windows(2).all(|w| place(w[0]) < place(w[1])) {
+            updated.sort_unstable_by_key(|&i| place(i));
         }
         let marks = &mut self.cell_mark;
         marks.clear();
