@@ -39,6 +39,32 @@ fn same_level(support: f64) -> (f64, f64) {
     (lo * (1.0 + 1e-9), hi * (1.0 - 1e-9))
 }
 
+/// Whether every h of `c` is finite and positive, and the largest (where
+/// they are: otherwise it is not used). Eight running values, so that the
+/// loop vectorises (a fold through `max`, which minds NaN, does not); the
+/// largest of finite values is the same in any order.
+fn good_and_largest<T: Real>(c: &[T], zero: T) -> (bool, T) {
+    const W: usize = 8;
+    let mut good = [true; W];
+    let mut most = [zero; W];
+    let whole = c.chunks_exact(W);
+    let rest = whole.remainder();
+    for w in whole {
+        for k in 0..W {
+            let h = w[k];
+            good[k] &= h.is_finite() & (h > zero);
+            most[k] = if h > most[k] { h } else { most[k] };
+        }
+    }
+    let mut all = good.iter().all(|&g| g);
+    let mut m = most.iter().fold(zero, |m, &x| m.max(x));
+    for &h in rest {
+        all &= h.is_finite() & (h > zero);
+        m = m.max(h);
+    }
+    (all, m)
+}
+
 impl<T: Real, const D: usize> Simulation<T, D> {
     /// Checks every h (finite, positive, below half the shortest periodic
     /// box length) and returns a typical one: the `CELL_QUANTILE` of a
@@ -117,11 +143,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let (good, hmax) = in_pool(&self.pool, || {
             p.h[owned.clone()]
                 .par_chunks(MIN_LEN)
-                .map(|c| {
-                    c.iter().fold((true, zero), |(good, m), &h| {
-                        (good & (h.is_finite() & (h > zero)), m.max(h))
-                    })
-                })
+                .map(|c| good_and_largest(c, zero))
                 .reduce(|| (true, zero), |a, b| (a.0 & b.0, a.1.max(b.1)))
         });
         if good && hmax.to_f64() < limit {
