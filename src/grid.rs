@@ -348,7 +348,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         self.occupied.par_iter().with_min_len(256).all(|&c| {
             let hmax = h[self.range(c as usize)]
                 .iter()
-                .fold(z, |m, &x| m.max(x))
+                .fold(z, |m, &x| larger_h(m, x))
                 .to_f64();
             T::from_f64(self.served_reach(hmax * margin, limit)) == self.cell_reach[c as usize]
         })
@@ -381,7 +381,11 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let c = ((x - self.origin[a]) * self.inv_cell_size[a])
             .to_f64()
             .floor();
-        c.clamp(0.0, (self.dims[a] - 1) as f64) as i32 as u32
+        // As `clamp` (a NaN stays NaN and casts to 0), without its check
+        // of the bounds, which kept the loops from vectorising.
+        let top = (self.dims[a] - 1) as f64;
+        let c = if c < 0.0 { 0.0 } else { c };
+        (if c > top { top } else { c }) as i32 as u32
     }
 
     /// Linear index of integer cell coordinates.
@@ -473,7 +477,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         pos.resize(total, u32::MAX);
         for (p, &c) in self.occupied.iter().enumerate() {
             let r = self.range(c as usize);
-            let hmax = h[r].iter().fold(z, |m, &x| m.max(x)).to_f64();
+            let hmax = h[r].iter().fold(z, |m, &x| larger_h(m, x)).to_f64();
             reach[c as usize] = T::from_f64(self.served_reach(hmax * margin, limit));
             pos[c as usize] = p as u32;
         }
@@ -899,6 +903,18 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     #[inline]
     pub fn range(&self, cell: usize) -> std::ops::Range<usize> {
         self.cell_start[cell] as usize..self.cell_end[cell] as usize
+    }
+}
+
+/// The larger of a running largest h and an h, as `max` where neither is
+/// NaN (the h are checked before the cells are linked), in one compare
+/// and select rather than `max`'s NaN handling.
+#[inline(always)]
+fn larger_h<T: Real>(m: T, x: T) -> T {
+    if x > m {
+        x
+    } else {
+        m
     }
 }
 
