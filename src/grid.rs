@@ -378,14 +378,17 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// signed cast serves, and it vectorises where `as u32` does not.
     #[inline(always)]
     fn coord_of(&self, a: usize, x: T) -> u32 {
-        let c = ((x - self.origin[a]) * self.inv_cell_size[a])
-            .to_f64()
-            .floor();
-        // As `clamp` (a NaN stays NaN and casts to 0), without its check
-        // of the bounds, which kept the loops from vectorising.
-        let top = (self.dims[a] - 1) as f64;
-        let c = if c < 0.0 { 0.0 } else { c };
-        (if c > top { top } else { c }) as i32 as u32
+        self.axis(a).coord(x)
+    }
+
+    /// What [`CellGrid::coord_of`] needs of axis `a`.
+    #[inline(always)]
+    fn axis(&self, a: usize) -> Axis<T> {
+        Axis {
+            origin: self.origin[a],
+            inv_cell_size: self.inv_cell_size[a],
+            last: (self.dims[a] - 1) as f64,
+        }
     }
 
     /// Linear index of integer cell coordinates.
@@ -711,9 +714,18 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                     let start = j * PIECE;
                     for a in 0..D {
                         let xs = &p.pos[a][start..start + cells.len()];
-                        for (c, &x) in cells.iter_mut().zip(xs) {
-                            let k = grid.coord_of(a, x);
-                            *c = if a == 0 { k } else { *c + k * strides[a] };
+                        // The axis' constants in locals, and one loop per
+                        // case.
+                        let axis = grid.axis(a);
+                        if a == 0 {
+                            for (c, &x) in cells.iter_mut().zip(xs) {
+                                *c = axis.coord(x);
+                            }
+                        } else {
+                            let stride = strides[a];
+                            for (c, &x) in cells.iter_mut().zip(xs) {
+                                *c += axis.coord(x) * stride;
+                            }
                         }
                     }
                 });
@@ -903,6 +915,27 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     #[inline]
     pub fn range(&self, cell: usize) -> std::ops::Range<usize> {
         self.cell_start[cell] as usize..self.cell_end[cell] as usize
+    }
+}
+
+/// One axis of the grid, for cell coordinates ([`CellGrid::coord_of`]).
+#[derive(Clone, Copy)]
+struct Axis<T> {
+    origin: T,
+    inv_cell_size: T,
+    /// The last cell coordinate.
+    last: f64,
+}
+
+impl<T: Real> Axis<T> {
+    /// The cell coordinate of position coordinate `x`, clamped into the
+    /// grid as `clamp` does (a NaN stays NaN and casts to 0), without its
+    /// check of the bounds.
+    #[inline(always)]
+    fn coord(&self, x: T) -> u32 {
+        let c = ((x - self.origin) * self.inv_cell_size).to_f64().floor();
+        let c = if c < 0.0 { 0.0 } else { c };
+        (if c > self.last { self.last } else { c }) as i32 as u32
     }
 }
 
