@@ -61,6 +61,8 @@ pub struct CellGrid<T: Real, const D: usize> {
     inv_cell_size: [T; D],
     pub(crate) periodic: [bool; D],
     box_len: [T; D],
+    /// The shift of every periodic image code (`shift`), from `box_len`.
+    shifts: Vec<[T; D]>,
     /// The support radius the cells were sized for (`plan`).
     pub support: T,
     /// Cells per support radius of `plan`.
@@ -143,6 +145,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             inv_cell_size: [z; D],
             periodic: [false; D],
             box_len: [z; D],
+            shifts: Vec::new(),
             support: z,
             reach: reach.max(1),
             cell_start: Vec::new(),
@@ -274,6 +277,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             self.inv_cell_size[a] = T::from_f64(1.0 / cs);
             self.box_len[a] = T::from_f64(ext[a]);
         }
+        // Two bits per axis: 4^D codes.
+        self.shifts = (0..1u32 << (2 * D)).map(|i| self.image_shift(i)).collect();
         // The support actually served: a pair closer than k cell edges on
         // every axis is inside the stencil.
         let min_cell = (0..D)
@@ -458,6 +463,14 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// The position shift of a periodic image code (see [`Link`]).
     #[inline]
     pub fn shift(&self, image: u32) -> [T; D] {
+        match self.shifts.get(image as usize) {
+            Some(&s) => s,
+            None => self.image_shift(image),
+        }
+    }
+
+    /// [`CellGrid::shift`] from the box lengths (a table lookup there).
+    fn image_shift(&self, image: u32) -> [T; D] {
         std::array::from_fn(|a| match (image >> (2 * a)) & 3 {
             1 => -self.box_len[a],
             2 => self.box_len[a],
