@@ -968,6 +968,28 @@ fn larger_h<T: Real>(m: T, x: T) -> T {
 mod tests {
     use super::*;
 
+    /// The cell coordinate is what `clamp` and the cast give, NaN and the
+    /// infinities included.
+    #[test]
+    fn axis_coord_is_the_clamped_floor() {
+        let axis = Axis {
+            origin: -1.0f32,
+            inv_cell_size: 4.0,
+            last: 9.0,
+        };
+        let reference = |x: f32| {
+            let c = ((x - axis.origin) * axis.inv_cell_size).to_f64().floor();
+            c.clamp(0.0, axis.last) as i32 as u32
+        };
+        let mut xs = vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -1.0, 1.5, 1e30];
+        xs.extend((-40..60).map(|i| i as f32 * 0.0625));
+        for x in xs {
+            assert_eq!(axis.coord(x), reference(x), "x = {x}");
+        }
+        assert_eq!(axis.coord(f32::NAN), 0);
+        assert_eq!(axis.coord(1e30), 9);
+    }
+
     #[test]
     fn inverse_image_swaps_minus_and_plus() {
         // axis 0: -L, axis 1: none, axis 2: +L

@@ -239,3 +239,33 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::good_and_largest;
+
+    /// The eight-lane pass says what the plain fold says: whether every h
+    /// is finite and positive, and (then) the largest, for every length
+    /// around the lanes and a bad value at every place.
+    #[test]
+    fn good_and_largest_is_the_plain_fold() {
+        let plain = |c: &[f32]| {
+            c.iter().fold((true, 0.0f32), |(good, m), &h| {
+                (good & (h.is_finite() & (h > 0.0)), m.max(h))
+            })
+        };
+        for n in 0..40 {
+            let c: Vec<f32> = (0..n).map(|i| 0.1 + ((i * 7919) % 23) as f32).collect();
+            assert_eq!(good_and_largest(&c, 0.0), plain(&c), "{n} good values");
+            for at in 0..n {
+                for bad in [f32::NAN, f32::INFINITY, 0.0, -1.0] {
+                    let mut d = c.clone();
+                    d[at] = bad;
+                    let (good, _) = good_and_largest(&d, 0.0);
+                    assert!(!good, "{bad} at {at} of {n}");
+                    assert_eq!(good, plain(&d).0);
+                }
+            }
+        }
+    }
+}
