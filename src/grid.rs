@@ -953,10 +953,12 @@ impl<T: Real> Axis<T> {
 }
 
 /// The larger of a running largest h and an h, as `max` where neither is
-/// NaN (the h are checked before the cells are linked), in one compare
-/// and select rather than `max`'s NaN handling.
+/// NaN (the h are checked before the cells are linked; a NaN `x` leaves
+/// `m`), in one compare and select rather than `max`'s NaN handling: for
+/// folds kept in registers, which then vectorise (`Num::larger` is for
+/// maxima stored back to memory).
 #[inline(always)]
-fn larger_h<T: Real>(m: T, x: T) -> T {
+pub(crate) fn larger_h<T: Real>(m: T, x: T) -> T {
     if x > m {
         x
     } else {

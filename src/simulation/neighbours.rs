@@ -11,6 +11,7 @@ use rayon::prelude::*;
 use super::pool::in_pool;
 use super::{Simulation, MIN_LEN};
 use crate::error::{Error, Result};
+use crate::grid::larger_h;
 use crate::real::Real;
 
 /// Cells are `CELL_MARGIN` times this quantile of h wide: the typical
@@ -53,7 +54,7 @@ fn good_and_largest<T: Real>(c: &[T], zero: T) -> (bool, T) {
         for k in 0..W {
             let h = w[k];
             good[k] &= h.is_finite() & (h > zero);
-            most[k] = if h > most[k] { h } else { most[k] };
+            most[k] = larger_h(most[k], h);
         }
     }
     let mut all = good.iter().all(|&g| g);
