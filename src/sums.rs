@@ -214,6 +214,14 @@ impl LaneParts {
             *l += p;
         }
     }
+
+    /// Zero in every lane while the parts are finite, NaN where one is not
+    /// (a term that was not finite, or too large for the unit, makes it so).
+    #[inline(always)]
+    pub fn zeroed(&self) -> f64x4 {
+        let z = f64x4::splat(0.0);
+        self.parts[0] * z + self.parts[1] * z
+    }
 }
 
 /// A fixed-point sum back as a number (one rounding).

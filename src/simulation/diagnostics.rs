@@ -14,39 +14,47 @@ use std::sync::atomic::Ordering;
 use wide::f64x4;
 
 /// Sums the terms of the particles `from..end` into `sums` (`terms(i)`
-/// gives those of i..i + 4, per slot), `FLUSH` particles at a time with
-/// their parts in registers ([`LaneParts`]), when every slot's unit has
-/// the float path. Returns where it stopped: the rest (fewer than
-/// `FLUSH`, or all without the float path) is the caller's.
+/// gives those of i..i + 4, per slot; slots from `used` on are zero and
+/// skipped), `FLUSH` particles at a time with their parts in registers
+/// ([`LaneParts`]), when every slot's unit has the float path. Returns
+/// where it stopped (the rest, fewer than `FLUSH` or all without the float
+/// path, is the caller's) and whether some chunk's parts were not finite:
+/// a term that is not, or one too large for the unit (whose sums are then
+/// not used).
 #[inline(always)]
 fn sum_chunks<const S: usize>(
     sums: &mut [FixedSum; S],
+    used: usize,
     from: usize,
     end: usize,
     mut terms: impl FnMut(usize) -> [f64x4; S],
-) -> usize {
+) -> (usize, bool) {
     const CHUNK: usize = FLUSH as usize;
     let mut scale = [0.0; S];
-    for (c, s) in scale.iter_mut().zip(sums.iter()) {
+    for (c, s) in scale.iter_mut().zip(sums.iter()).take(used) {
         match s.scale() {
             Some(x) => *c = x,
-            None => return from,
+            None => return (from, false),
         }
     }
     let mut i = from;
+    let mut finite = f64x4::splat(0.0);
     while i + CHUNK <= end {
         let mut parts = [LaneParts::ZERO; S];
         for j in (i..i + CHUNK).step_by(4) {
-            for (k, t) in terms(j).into_iter().enumerate() {
-                parts[k].add(t, scale[k]);
+            let t = terms(j);
+            for k in 0..used {
+                parts[k].add(t[k], scale[k]);
             }
         }
-        for (s, l) in sums.iter_mut().zip(parts) {
+        for (s, l) in sums.iter_mut().zip(parts).take(used) {
+            // NaN in the parts stays NaN (a non-finite term makes one).
+            finite += l.zeroed();
             s.absorb(l);
         }
         i += CHUNK;
     }
-    i
+    (i, !finite.is_finite().all())
 }
 
 impl<T: Real, const D: usize> Simulation<T, D> {
@@ -70,6 +78,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         };
         // Terms per particle: m, m v, m |v|, m v^2 / 2, m u (slots).
         const SLOTS: usize = 7;
+        // The slots D dimensions fill (the others stay zero).
+        let used: usize = 4 + D;
         let terms = |i: usize| -> [f64; SLOTS] {
             let mut t = [0.0; SLOTS];
             let m = p.mass[i].to_f64();
@@ -140,29 +150,42 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             // terms are finite, NaN from the first that is not. (Plain
             // arithmetic: a mask kept with `&=`, or a NaN-aware max, is
             // compiled into masked stores, which cost AMD cores many
-            // cycles each.)
+            // cycles each.) Where the chunks' parts were all finite, so
+            // were their terms, and only the rest is summed here.
             let mut zero = [f64x4::splat(0.0); SLOTS];
             let mut sums = empty_in(hint);
-            // The canary, maxima and finiteness of particles i..i + 4, and
-            // their terms.
+            // The canary and maxima of particles i..i + 4, and their terms.
             let mut observe = |i: usize| -> [f64x4; SLOTS] {
                 canary += get(&p.h, i) + get(&p.rho, i);
                 for k in 0..D {
                     canary += get(&p.pos[k], i);
                 }
                 let t = terms4(i);
-                for k in 0..SLOTS {
+                for k in 0..used {
                     // Where a term is NaN the maximum may miss it: `zero`
                     // does not.
                     most[k] = most[k].fast_max(t[k].abs());
-                    zero[k] += t[k] * f64x4::splat(0.0);
                 }
                 t
             };
-            let mut i = sum_chunks(&mut sums, r.start, r.end, &mut observe);
+            let (mut i, suspect) = sum_chunks(&mut sums, used, r.start, r.end, &mut observe);
+            let count_zero = |zero: &mut [f64x4; SLOTS], t: &[f64x4; SLOTS]| {
+                for k in 0..used {
+                    zero[k] += t[k] * f64x4::splat(0.0);
+                }
+            };
+            if suspect {
+                // A term that is not finite, or one too large for the
+                // units tried (whose sums are then not used): which slots.
+                for j in (r.start..i).step_by(4) {
+                    count_zero(&mut zero, &terms4(j));
+                }
+            }
             while i + 4 <= r.end {
-                for (k, t) in observe(i).into_iter().enumerate() {
-                    sums[k].add_lanes(t);
+                let t = observe(i);
+                count_zero(&mut zero, &t);
+                for (s, t) in sums.iter_mut().zip(t).take(used) {
+                    s.add_lanes(t);
                 }
                 i += 4;
             }
@@ -239,7 +262,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     .map(|j| {
                         let r = piece(j);
                         let mut s = empty;
-                        let mut i = sum_chunks(&mut s, r.start, r.end, terms4);
+                        let (mut i, _) = sum_chunks(&mut s, used, r.start, r.end, terms4);
                         while i + 4 <= r.end {
                             for (s, t) in s.iter_mut().zip(terms4(i)) {
                                 s.add_lanes(t);

@@ -176,4 +176,20 @@ fn diagnostics_do_not_depend_on_the_last_ones() {
     assert_ne!(bits(&moved), bits(&first), "the change changed nothing");
     assert_eq!(bits(&moved), fresh(&sim), "units renewed");
     assert_eq!(bits(&sim.diagnostics()), fresh(&sim), "renewed units kept");
+    // Velocities 1e300 times larger: in the units tried the momentum terms
+    // overflow (their parts are not finite, though the terms are), and
+    // |v| and the kinetic terms are infinite. The momenta are summed in
+    // their own units all the same; the sums of m |v| and of the kinetic
+    // energy are NaN.
+    for k in 0..2 {
+        sim.particles.vel[k].iter_mut().for_each(|v| *v *= 1e300);
+    }
+    let huge = sim.diagnostics();
+    assert!(
+        huge.momentum.iter().all(|p| p.is_finite())
+            && huge.momentum_scale.is_nan()
+            && huge.kinetic.is_nan(),
+        "{huge:?}"
+    );
+    assert_eq!(bits(&huge), fresh(&sim), "units far off");
 }
