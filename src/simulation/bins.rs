@@ -294,30 +294,62 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // Rounds until no step changes: particles updated together limit
         // each other in chains (a cold particle two neighbours from a hot
         // one). Then the wake-ups, once, with the final steps (see
-        // `timebins::wake_neighbours`).
-        for _ in 0..=64 {
+        // `timebins::wake_neighbours`). In one process a round after the
+        // first walks only the listed particles near a step the last round
+        // changed (the cells of those and the cells linked to them): the
+        // others would find what they found before, as their neighbours'
+        // steps are the same. A distributed run walks all, the ghosts'
+        // steps changing with their owners'.
+        let worklist = self.dist.is_none();
+        let mut full_spans = true;
+        for round in 0..=64 {
             if self.dist.is_some() {
                 // The ghosts' steps as their owners have them this round.
                 let mut span = std::mem::take(&mut self.span);
                 self.ghost_values(&mut span);
                 self.span = span;
             }
-            timebins::cell_spans(&self.grid, &self.span, &self.updating, &mut self.spans);
-            let p = &self.particles;
-            let (grid, span, spans, list, steps) = (
-                &self.grid,
-                &self.span,
-                &self.spans,
-                &self.updating,
-                &mut self.new_steps,
-            );
-            in_pool(&self.pool, || {
-                timebins::limit(grid, &p.pos, &p.h, list, span, spans, ratio, steps)
-            });
+            if round == 0 || !worklist {
+                let p = &self.particles;
+                timebins::cell_spans(&self.grid, &self.span, &self.updating, &mut self.spans);
+                let (grid, span, spans, list, steps) = (
+                    &self.grid,
+                    &self.span,
+                    &self.spans,
+                    &self.updating,
+                    &mut self.new_steps,
+                );
+                in_pool(&self.pool, || {
+                    timebins::limit(grid, &p.pos, &p.h, list, span, spans, ratio, steps)
+                });
+                full_spans = true;
+            } else {
+                self.retry_near_changed();
+                timebins::cell_spans(&self.grid, &self.span, &self.retry, &mut self.spans);
+                let p = &self.particles;
+                let (grid, span, spans, list, steps) = (
+                    &self.grid,
+                    &self.span,
+                    &self.spans,
+                    &self.retry,
+                    &mut self.retry_steps,
+                );
+                in_pool(&self.pool, || {
+                    timebins::limit(grid, &p.pos, &p.h, list, span, spans, ratio, steps)
+                });
+                for (&j, &s) in self.retry_at.iter().zip(&self.retry_steps) {
+                    self.new_steps[j as usize] = s;
+                }
+                full_spans = false;
+            }
             let mut changed = false;
+            self.retry_changed.clear();
             for (&i, &s) in self.updating.iter().zip(&self.new_steps) {
                 let old = &mut self.span[i as usize];
-                changed |= s != *old;
+                if s != *old {
+                    changed = true;
+                    self.retry_changed.push(i);
+                }
                 *old = s;
             }
             if let Some(c) = self.comm() {
@@ -326,6 +358,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             if !changed {
                 break;
             }
+        }
+        if !full_spans {
+            // The wake-ups read every listed particle's neighbourhood:
+            // the spans of all, as the last round (which changed none)
+            // would have had them with the whole list.
+            timebins::cell_spans(&self.grid, &self.span, &self.updating, &mut self.spans);
         }
         let Some(block) = self.block else {
             // Opening a block: every particle is listed, nobody to wake.
@@ -347,6 +385,44 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 grid, &p.pos, &p.h, list, steps, span, spans, ratio, wake, woke, listed,
             )
         });
+    }
+
+    /// The listed particles (`self.updating`) in the cells of the
+    /// particles whose step the last limiter round changed
+    /// (`self.retry_changed`) or in cells linked to those: into
+    /// `self.retry`, their places in the list into `self.retry_at`.
+    fn retry_near_changed(&mut self) {
+        let grid = &self.grid;
+        let marks = &mut self.cell_mark;
+        marks.clear();
+        marks.resize(grid.cell_start.len(), 0);
+        let cells = &mut self.retry_cells;
+        cells.clear();
+        for &i in &self.retry_changed {
+            let c = grid.cell_of[i as usize];
+            if marks[c as usize] == 0 {
+                marks[c as usize] = 1;
+                cells.push(c);
+            }
+        }
+        for k in 0..cells.len() {
+            let c = cells[k] as usize;
+            for l in grid.full(grid.occupied_pos[c] as usize) {
+                let m = &mut marks[l.cell as usize];
+                if *m == 0 {
+                    *m = 1;
+                    cells.push(l.cell);
+                }
+            }
+        }
+        self.retry.clear();
+        self.retry_at.clear();
+        for (j, &i) in self.updating.iter().enumerate() {
+            if marks[grid.cell_of[i as usize] as usize] != 0 {
+                self.retry.push(i);
+                self.retry_at.push(j as u32);
+            }
+        }
     }
 
     /// The next step of every particle whose step ended now: its own

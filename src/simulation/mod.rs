@@ -154,8 +154,17 @@ pub struct Simulation<T: Real, const D: usize> {
     per_particle: Vec<T>,
     /// With bins, the inactive particles whose density is refreshed.
     ring: Vec<u32>,
-    /// Per cell, a mark (scratch of `select_ring`).
+    /// Per cell, a mark (scratch of `select_ring` and
+    /// `retry_near_changed`).
     cell_mark: Vec<u8>,
+    /// The limiter's later rounds: the listed particles whose step the
+    /// last round changed, those near them (and their places in the
+    /// list), their steps, the cells marked to find them.
+    retry_changed: Vec<u32>,
+    retry: Vec<u32>,
+    retry_at: Vec<u32>,
+    retry_steps: Vec<u64>,
+    retry_cells: Vec<u32>,
     /// The cells `select_ring` marked.
     ring_cells: Vec<u32>,
     /// Per candidate of the ring, whether it is kept (scratch of
@@ -480,6 +489,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             dts: Vec::new(),
             ring: Vec::new(),
             cell_mark: Vec::new(),
+            retry_changed: Vec::new(),
+            retry: Vec::new(),
+            retry_at: Vec::new(),
+            retry_steps: Vec::new(),
+            retry_cells: Vec::new(),
             ring_cells: Vec::new(),
             ring_keep: Vec::new(),
             ring_updated: Vec::new(),
