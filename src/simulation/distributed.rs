@@ -275,8 +275,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     /// its contiguous share of the particles, in the order a single
     /// process would be given them (ranks 0, 1, ... concatenated); every
     /// result is then bitwise the one [`Simulation::new`] gives with all
-    /// of them. Refused with time bins (not distributed yet) and errors on
-    /// any rank stop every rank ([`comm::agree`]).
+    /// of them, with a global step or time bins. Errors on any rank stop
+    /// every rank ([`comm::agree`]).
     pub fn new_distributed(
         particles: Particles<T, D>,
         domain: Domain<T, D>,
