@@ -256,6 +256,12 @@ pub struct RunArgs {
     /// Write a restart file DIR/checkpoint.bin every K steps (0: never).
     #[arg(long, default_value_t = 0)]
     pub checkpoint_every: u64,
+    /// Write DIR/step_times.csv: per step its number of particles updated
+    /// and its wall seconds, in all and per phase (neighbours, density,
+    /// force, other). For profiling: unlike every other output its
+    /// figures differ from run to run.
+    #[arg(long)]
+    pub step_times: bool,
     /// Shock tube left state rho,v,P.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
     pub left: Option<Vec<f64>>,
@@ -767,6 +773,7 @@ fn run_typed<T: Real, const D: usize>(
         render_every: args.render_every,
         field: args.field.into(),
         log: args.log,
+        step_times: args.step_times,
         quiet: args.quiet,
         out: args.out.clone(),
         initial,
@@ -822,6 +829,8 @@ pub struct Plan {
     render_every: u64,
     field: MapField,
     log: bool,
+    /// Write DIR/step_times.csv (`--step-times`).
+    step_times: bool,
     quiet: bool,
     out: PathBuf,
     initial: Initial,
@@ -848,11 +857,12 @@ impl Plan {
         );
         let formats: Vec<&str> = self.formats.iter().map(|f| f.name()).collect();
         t.push_str(&format!(
-            "formats={}\nrender_every={}\nfield={}\nlog={}\n",
+            "formats={}\nrender_every={}\nfield={}\nlog={}\nstep_times={}\n",
             formats.join(","),
             self.render_every,
             self.field.name(),
-            self.log
+            self.log,
+            self.step_times
         ));
         if let Some(e) = &self.exact {
             t.push_str(&format!("exact={}\n", e.to_text()));
@@ -916,6 +926,8 @@ impl Plan {
                     .with_context(|| format!("run setting `field`: unknown field {n}"))?,
             },
             log: get("log").is_ok_and(|v| v == "true"),
+            // Checkpoints from before `--step-times` write none.
+            step_times: get("step_times").is_ok_and(|v| v == "true"),
             quiet: get("quiet")? == "true",
             out,
             initial: Initial {
@@ -1051,6 +1063,81 @@ fn resume_typed<T: Real, const D: usize>(
     drive(sim, &plan, diag, t_setup.elapsed().as_secs_f64(), ranks)
 }
 
+/// The per-step timings of `--step-times`, in the output directory.
+const STEP_TIMES_FILE: &str = "step_times.csv";
+
+/// Writes DIR/step_times.csv, a row per step: its number, time, particles
+/// updated, wall seconds and the seconds of each phase the run summary
+/// names (on rank 0, rank 0's own).
+struct StepTimes {
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl StepTimes {
+    const HEADER: &'static str = "step,t,active,wall_s,neighbours_s,density_s,force_s,other_s";
+
+    /// A new file, or (resuming at step `from`) the rows of an earlier
+    /// file up to that step kept and the rest of it replaced.
+    fn open(path: &Path, from: u64) -> anyhow::Result<StepTimes> {
+        let mut kept = String::new();
+        if from > 0 {
+            if let Ok(old) = std::fs::read_to_string(path) {
+                for line in old.lines().skip(1) {
+                    let step = line.split(',').next().and_then(|f| f.parse::<u64>().ok());
+                    match step {
+                        Some(k) if k <= from => {
+                            kept.push_str(line);
+                            kept.push('\n');
+                        }
+                        Some(_) => {}
+                        None => bail!(
+                            "{}: the row `{line}` does not start with a step number",
+                            path.display()
+                        ),
+                    }
+                }
+            }
+        }
+        let file =
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut out = std::io::BufWriter::new(file);
+        write!(out, "{}\n{kept}", Self::HEADER)
+            .with_context(|| format!("writing {}", path.display()))?;
+        Ok(StepTimes {
+            path: path.to_path_buf(),
+            out,
+        })
+    }
+
+    fn write_row<T: Real, const D: usize>(
+        &mut self,
+        sim: &Simulation<T, D>,
+        wall: f64,
+    ) -> anyhow::Result<()> {
+        let st = &sim.stats;
+        writeln!(
+            self.out,
+            "{},{:?},{},{:.9},{:.9},{:.9},{:.9},{:.9}",
+            sim.steps,
+            sim.time,
+            st.active,
+            wall,
+            st.time_neighbours,
+            st.time_density,
+            st.time_force,
+            st.time_other
+        )
+        .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    fn finish(mut self) -> anyhow::Result<()> {
+        self.out
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
 /// The stepping loop shared by `run` and `resume`, then the summary.
 /// Distributed: every rank steps its share; rank 0 (which alone has
 /// `diag`) writes every output from the gathered simulation.
@@ -1086,6 +1173,11 @@ fn drive<T: Real, const D: usize>(
         ranks.with_whole(&sim, |w| write_frame(w, plan))?;
         frames += 1;
     }
+    // Per step its wall seconds (`--step-times`), on rank 0.
+    let mut times = match plan.step_times {
+        true => ranks.on_root(|| StepTimes::open(&plan.out.join(STEP_TIMES_FILE), sim.steps))?,
+        false => None,
+    };
     // The KH mode amplitude, one row per step (DIR/kh_mode.csv), which
     // needs the whole simulation every step.
     let logs_mode = plan.accuracy.as_ref().is_some_and(|a| a.logs_mode(D));
@@ -1106,10 +1198,15 @@ fn drive<T: Real, const D: usize>(
     let mut lanes = [simd_sph::engine::LaneUse::default(); 2];
     let mut result = Ok(());
     while sim.time < t_end * (1.0 - 1e-12) && sim.steps < plan.max_steps {
+        let t_step = Instant::now();
         match ranks.agree_lib(sim.step_to(t_end)) {
             Ok(d) => {
+                let wall = t_step.elapsed().as_secs_f64();
                 last = Some(d);
                 let st = &sim.stats;
+                if let Some(times) = &mut times {
+                    times.write_row(&sim, wall)?;
+                }
                 max_bins = max_bins.max(st.bins);
                 lanes[0].add(&st.lanes_density);
                 lanes[1].add(&st.lanes_force);
@@ -1171,6 +1268,9 @@ fn drive<T: Real, const D: usize>(
     }
     bar.finish_and_clear();
     let wall = t_run.elapsed().as_secs_f64();
+    if let Some(times) = times {
+        times.finish()?;
+    }
     let final_path = plan.out.join("final.csv");
     let mut final_formats = vec![SnapFormat::Csv];
     final_formats.extend(plan.formats.iter().filter(|&&f| f != SnapFormat::Csv));

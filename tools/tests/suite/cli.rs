@@ -614,3 +614,60 @@ fn bins_resume_mid_block_is_bitwise_identical() {
         );
     }
 }
+
+/// `--step-times`: DIR/step_times.csv has a row per step, numbered from 1,
+/// with the step's updated particles as diagnostics.csv counts them and
+/// its wall seconds at least the sum of its phases; a resumed run keeps the
+/// rows up to its checkpoint and goes on from there, each step once.
+#[test]
+fn step_times_has_a_row_per_step_and_resumes() {
+    let d = dir("step-times");
+    ok(&[
+        "run",
+        "sedov",
+        "--n",
+        "32",
+        "--t-end",
+        "0.01",
+        "--quiet",
+        "--step-times",
+        "--checkpoint-every",
+        "5",
+        "--max-steps",
+        "12",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    // Interrupted at step 12, the checkpoint at 10: rows 11 and 12 are
+    // replaced by the resumed run's.
+    ok(&["resume", d.to_str().unwrap(), "--max-steps", "1000000"]);
+    let text = read(&d.join("step_times.csv"));
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "step,t,active,wall_s,neighbours_s,density_s,force_s,other_s"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let (names, diag) = diagnostics(&d);
+    let active = names.iter().position(|c| c == "active").unwrap();
+    // diagnostics.csv starts with the initial state (no step).
+    assert_eq!(rows.len(), diag.len() - 1, "a row per step");
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r[0], (k + 1) as f64, "step numbers: {text}");
+        assert_eq!(
+            r[2],
+            diag[k + 1][active],
+            "step {}: updated particles",
+            k + 1
+        );
+        let phases: f64 = r[4..8].iter().sum();
+        assert!(
+            r[4..8].iter().all(|&s| s >= 0.0) && r[3] + 1e-8 >= phases,
+            "step {}: wall {} against its phases {phases}",
+            k + 1,
+            r[3]
+        );
+    }
+}
