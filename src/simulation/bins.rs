@@ -394,27 +394,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     fn retry_near_changed(&mut self) {
         let grid = &self.grid;
         let marks = &mut self.cell_mark;
-        marks.clear();
-        marks.resize(grid.cell_start.len(), 0);
-        let cells = &mut self.retry_cells;
-        cells.clear();
-        for &i in &self.retry_changed {
-            let c = grid.cell_of[i as usize];
-            if marks[c as usize] == 0 {
-                marks[c as usize] = 1;
-                cells.push(c);
-            }
-        }
-        for k in 0..cells.len() {
-            let c = cells[k] as usize;
-            for l in grid.full(grid.occupied_pos[c] as usize) {
-                let m = &mut marks[l.cell as usize];
-                if *m == 0 {
-                    *m = 1;
-                    cells.push(l.cell);
-                }
-            }
-        }
+        mark_neighbourhood(
+            grid,
+            &self.retry_changed,
+            [1, 1],
+            marks,
+            &mut self.retry_cells,
+        );
         self.retry.clear();
         self.retry_at.clear();
         for (j, &i) in self.updating.iter().enumerate() {
@@ -665,30 +651,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             updated.sort_unstable_by_key(|&i| place(i));
         }
         let marks = &mut self.cell_mark;
-        marks.clear();
-        marks.resize(cells, 0);
         // The cells of updated particles (mark 1), then those linked to
-        // them (mark 2), each listed once as it is marked: the candidates
-        // are their particles, found without a scan of all.
+        // them (mark 2): the candidates are their particles, found without
+        // a scan of all.
         let marked = &mut self.ring_cells;
-        marked.clear();
-        for &i in updated.iter() {
-            let c = cell_of[i as usize];
-            if marks[c as usize] == 0 {
-                marks[c as usize] = 1;
-                marked.push(c);
-            }
-        }
-        for k in 0..marked.len() {
-            let c = marked[k] as usize;
-            for l in grid.full(grid.occupied_pos[c] as usize) {
-                let m = &mut marks[l.cell as usize];
-                if *m == 0 {
-                    *m = 2;
-                    marked.push(l.cell);
-                }
-            }
-        }
+        mark_neighbourhood(grid, updated, [1, 2], marks, marked);
         // The cells' ranges are disjoint: by their starts, the candidates
         // come in index order.
         marked.sort_unstable_by_key(|&c| grid.cell_start[c as usize]);
@@ -794,6 +761,39 @@ enum Kick {
     Close,
     /// At the start of the next step.
     Open,
+}
+
+/// Marks the cells of the particles of `list` with `mark[0]` and then the
+/// cells linked to those with `mark[1]` (in `marks`, per cell, zero
+/// elsewhere), listing each cell once in `cells` as it is marked. Needs
+/// the grid's full links.
+fn mark_neighbourhood<T: Real, const D: usize>(
+    grid: &crate::grid::CellGrid<T, D>,
+    list: &[u32],
+    mark: [u8; 2],
+    marks: &mut Vec<u8>,
+    cells: &mut Vec<u32>,
+) {
+    marks.clear();
+    marks.resize(grid.cell_start.len(), 0);
+    cells.clear();
+    for &i in list {
+        let c = grid.cell_of[i as usize];
+        if marks[c as usize] == 0 {
+            marks[c as usize] = mark[0];
+            cells.push(c);
+        }
+    }
+    for k in 0..cells.len() {
+        let c = cells[k] as usize;
+        for l in grid.full(grid.occupied_pos[c] as usize) {
+            let m = &mut marks[l.cell as usize];
+            if *m == 0 {
+                *m = mark[1];
+                cells.push(l.cell);
+            }
+        }
+    }
 }
 
 #[cfg(test)]
