@@ -71,6 +71,12 @@ pub struct CellGrid<T: Real, const D: usize> {
     /// largest h of its particles when linked; 0 for empty cells). A
     /// particle whose h grows to this needs new links.
     pub cell_reach: Vec<T>,
+    /// Per linear cell, the wanted reaches r (a margin times its largest
+    /// h) with `lo2 <= r^2` and `r <= hi` for which `served_reach` gives
+    /// its reach again, at the margin `band_margin` (see `same_reach`);
+    /// an empty band where the reach followed r itself.
+    reach_band: Vec<(f64, f64)>,
+    band_margin: f64,
     /// Position of every linear cell in `occupied` (`u32::MAX` if empty).
     pub occupied_pos: Vec<u32>,
     /// Per occupied cell (position in `occupied`), its half links:
@@ -152,6 +158,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             cell_end: Vec::new(),
             occupied: Vec::new(),
             cell_reach: Vec::new(),
+            reach_band: Vec::new(),
+            band_margin: f64::NAN,
             occupied_pos: Vec::new(),
             half_start: Vec::new(),
             half_links: Vec::new(),
@@ -203,6 +211,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         support: T,
     ) -> Result<()> {
         self.requested = 0.0;
+        // The bands belong to the levels of the old cells.
+        self.reach_band.clear();
         // New cells: the ranges must be filled anew even where every
         // particle keeps its cell number.
         self.cell_start.clear();
@@ -323,12 +333,31 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// every r up to it (an h may grow that far without new links), and a
     /// function of the cells and h alone, not of earlier links.
     fn served_reach(&self, r: f64, limit: f64) -> f64 {
+        self.served_reach_band(r, limit).0
+    }
+
+    /// [`CellGrid::served_reach`] and the band of wanted reaches around
+    /// `r` that give the same (`(lo2, hi)`: those with `lo2 <= r^2` and
+    /// `r <= hi`; empty where the reach is r itself): between two gaps of
+    /// `levels`, up to just short of the next.
+    fn served_reach_band(&self, r: f64, limit: f64) -> (f64, (f64, f64)) {
         let i = self.levels.partition_point(|&l| l <= r * r);
+        let lo2 = match i {
+            0 => f64::NEG_INFINITY,
+            _ => self.levels[i - 1],
+        };
         let q = match self.levels.get(i) {
             Some(&l) => l.sqrt() * (1.0 - 1e-6),
             None => r,
         };
-        q.max(r).min(limit)
+        // For lo2 <= r'^2 and r' <= q the count of levels at or below
+        // r'^2 is i (q is short of the next level), so r' gets q too.
+        let band = if r <= q && self.levels.get(i).is_some() {
+            (lo2, q)
+        } else {
+            (f64::INFINITY, f64::NEG_INFINITY)
+        };
+        (q.max(r).min(limit), band)
     }
 
     /// Half the shortest periodic box length: no reach goes beyond it.
@@ -350,12 +379,21 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
         let limit = self.reach_limit();
         let z = T::splat(Default::default());
+        let banded = margin == self.band_margin && self.reach_band.len() == self.cell_reach.len();
         self.occupied.par_iter().with_min_len(256).all(|&c| {
             let hmax = h[self.range(c as usize)]
                 .iter()
                 .fold(z, |m, &x| larger_h(m, x))
                 .to_f64();
-            T::from_f64(self.served_reach(hmax * margin, limit)) == self.cell_reach[c as usize]
+            let r = hmax * margin;
+            if banded {
+                // Within the band the reach was given for: the same.
+                let (lo2, hi) = self.reach_band[c as usize];
+                if lo2 <= r * r && r <= hi {
+                    return true;
+                }
+            }
+            T::from_f64(self.served_reach(r, limit)) == self.cell_reach[c as usize]
         })
     }
 
@@ -491,14 +529,21 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let mut pos = std::mem::take(&mut self.occupied_pos);
         pos.clear();
         pos.resize(total, u32::MAX);
+        let mut band = std::mem::take(&mut self.reach_band);
+        band.clear();
+        band.resize(total, (f64::INFINITY, f64::NEG_INFINITY));
         for (p, &c) in self.occupied.iter().enumerate() {
             let r = self.range(c as usize);
             let hmax = h[r].iter().fold(z, |m, &x| larger_h(m, x)).to_f64();
-            reach[c as usize] = T::from_f64(self.served_reach(hmax * margin, limit));
+            let (served, b) = self.served_reach_band(hmax * margin, limit);
+            reach[c as usize] = T::from_f64(served);
+            band[c as usize] = b;
             pos[c as usize] = p as u32;
         }
         self.cell_reach = reach;
         self.occupied_pos = pos;
+        self.reach_band = band;
+        self.band_margin = margin;
         // The links are stale: no schedule may take them for current ones.
         self.half_links.clear();
         self.half_start.clear();
@@ -990,6 +1035,44 @@ mod tests {
         }
         assert_eq!(axis.coord(f32::NAN), 0);
         assert_eq!(axis.coord(1e30), 9);
+    }
+
+    /// Every wanted reach in the band `served_reach_band` gives is served
+    /// the reach of the one it was given for, at the band's edges too, and
+    /// just outside a band the reach differs or follows r (so `same_reach`
+    /// may take the band for the search).
+    #[test]
+    fn reach_band_serves_one_reach() {
+        let domain = Domain::<f64, 2>::periodic([0.0; 2], [1.0; 2]).unwrap();
+        let pos = [vec![0.1, 0.7], vec![0.3, 0.9]];
+        let mut g = CellGrid::<f64, 2>::new(1);
+        g.plan(&domain, &pos, 0.05).unwrap();
+        let limit = g.reach_limit();
+        let mut banded = 0;
+        for k in 1..4000 {
+            let r = k as f64 * 1.7e-4;
+            let (served, (lo2, hi)) = g.served_reach_band(r, limit);
+            assert_eq!(served, g.served_reach(r, limit), "r = {r}");
+            if lo2 > hi * hi {
+                // No band: the reach follows r (or the limit) here.
+                continue;
+            }
+            banded += 1;
+            assert!(lo2 <= r * r && r <= hi, "r = {r} outside its own band");
+            let lo = lo2.max(0.0).sqrt();
+            let below = f64::from_bits(lo.to_bits() + 1).max(lo);
+            for x in [below, 0.5 * (lo + hi), hi, r] {
+                if lo2 <= x * x && x <= hi {
+                    assert_eq!(g.served_reach(x, limit), served, "r = {r}, x = {x}");
+                }
+            }
+            let above = f64::from_bits(hi.to_bits() + 1);
+            assert!(
+                g.served_reach(above, limit) != served || above > limit,
+                "r = {r}: {above} past the band is served the same reach"
+            );
+        }
+        assert!(banded > 1000, "only {banded} reaches in a band");
     }
 
     #[test]
