@@ -309,39 +309,26 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 self.ghost_values(&mut span);
                 self.span = span;
             }
-            if round == 0 || !worklist {
-                let p = &self.particles;
-                timebins::cell_spans(&self.grid, &self.span, &self.updating, &mut self.spans);
-                let (grid, span, spans, list, steps) = (
-                    &self.grid,
-                    &self.span,
-                    &self.spans,
-                    &self.updating,
-                    &mut self.new_steps,
-                );
-                in_pool(&self.pool, || {
-                    timebins::limit(grid, &p.pos, &p.h, list, span, spans, ratio, steps)
-                });
-                full_spans = true;
-            } else {
+            // The whole list, or the listed particles near a change.
+            let whole = round == 0 || !worklist;
+            if !whole {
                 self.retry_near_changed();
-                timebins::cell_spans(&self.grid, &self.span, &self.retry, &mut self.spans);
-                let p = &self.particles;
-                let (grid, span, spans, list, steps) = (
-                    &self.grid,
-                    &self.span,
-                    &self.spans,
-                    &self.retry,
-                    &mut self.retry_steps,
-                );
-                in_pool(&self.pool, || {
-                    timebins::limit(grid, &p.pos, &p.h, list, span, spans, ratio, steps)
-                });
+            }
+            let (list, steps) = match whole {
+                true => (&self.updating, &mut self.new_steps),
+                false => (&self.retry, &mut self.retry_steps),
+            };
+            timebins::cell_spans(&self.grid, &self.span, list, &mut self.spans);
+            let (p, grid, span, spans) = (&self.particles, &self.grid, &self.span, &self.spans);
+            in_pool(&self.pool, || {
+                timebins::limit(grid, &p.pos, &p.h, list, span, spans, ratio, steps)
+            });
+            if !whole {
                 for (&j, &s) in self.retry_at.iter().zip(&self.retry_steps) {
                     self.new_steps[j as usize] = s;
                 }
-                full_spans = false;
             }
+            full_spans = whole;
             let mut changed = false;
             self.retry_changed.clear();
             for (&i, &s) in self.updating.iter().zip(&self.new_steps) {
