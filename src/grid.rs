@@ -430,7 +430,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         Axis {
             origin: self.origin[a],
             inv_cell_size: self.inv_cell_size[a],
-            last: (self.dims[a] - 1) as f64,
+            last: (self.dims[a] - 1) as u32,
         }
     }
 
@@ -758,8 +758,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let mut cells = std::mem::take(&mut self.cell_of);
         cells.resize(n, 0);
         {
-            // Axis by axis over slices, so the loops vectorise: the linear
-            // index is the sum of each coordinate times its axis' stride.
+            // Axis by axis over slices, on lanes: the linear index is the
+            // sum of each coordinate times its axis' stride.
             let grid = &*self;
             let mut strides = [1u32; D];
             for a in 1..D {
@@ -772,19 +772,16 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                     let start = j * PIECE;
                     for a in 0..D {
                         let xs = &p.pos[a][start..start + cells.len()];
-                        // The axis' constants in locals, and one loop per
-                        // case.
                         let axis = grid.axis(a);
-                        if a == 0 {
-                            for (c, &x) in cells.iter_mut().zip(xs) {
-                                *c = axis.coord(x);
-                            }
-                        } else {
-                            let stride = strides[a];
-                            for (c, &x) in cells.iter_mut().zip(xs) {
-                                *c += axis.coord(x) * stride;
-                            }
-                        }
+                        T::cell_coords(
+                            xs,
+                            axis.origin,
+                            axis.inv_cell_size,
+                            axis.last,
+                            strides[a],
+                            a > 0,
+                            cells,
+                        );
                     }
                 });
         }
@@ -982,18 +979,21 @@ struct Axis<T> {
     origin: T,
     inv_cell_size: T,
     /// The last cell coordinate.
-    last: f64,
+    last: u32,
 }
 
 impl<T: Real> Axis<T> {
     /// The cell coordinate of position coordinate `x`, clamped into the
-    /// grid as `clamp` does (a NaN stays NaN and casts to 0), without its
-    /// check of the bounds.
+    /// grid as `clamp` does (a NaN to 0); the formula of
+    /// [`Real::cell_coords`], which the sort uses.
     #[inline(always)]
     fn coord(&self, x: T) -> u32 {
-        let c = ((x - self.origin) * self.inv_cell_size).to_f64().floor();
-        let c = if c < 0.0 { 0.0 } else { c };
-        (if c > self.last { self.last } else { c }) as i32 as u32
+        crate::real::cell_coord(
+            x,
+            self.origin,
+            self.inv_cell_size,
+            T::from_f64(self.last as f64),
+        )
     }
 }
 
@@ -1019,22 +1019,49 @@ mod tests {
     /// infinities included.
     #[test]
     fn axis_coord_is_the_clamped_floor() {
-        let axis = Axis {
-            origin: -1.0f32,
-            inv_cell_size: 4.0,
-            last: 9.0,
-        };
-        let reference = |x: f32| {
-            let c = ((x - axis.origin) * axis.inv_cell_size).to_f64().floor();
-            c.clamp(0.0, axis.last) as i32 as u32
-        };
-        let mut xs = vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -1.0, 1.5, 1e30];
-        xs.extend((-40..60).map(|i| i as f32 * 0.0625));
-        for x in xs {
-            assert_eq!(axis.coord(x), reference(x), "x = {x}");
+        fn check<T: Real>() {
+            let axis = Axis {
+                origin: T::from_f64(-1.0),
+                inv_cell_size: T::from_f64(4.0),
+                last: 9,
+            };
+            let reference = |x: T| {
+                let c = ((x - axis.origin) * axis.inv_cell_size).to_f64().floor();
+                c.clamp(0.0, axis.last as f64) as i32 as u32
+            };
+            let mut xs: Vec<T> = [
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                -1.0,
+                -0.0,
+                1.5,
+                1e30,
+            ]
+            .map(T::from_f64)
+            .to_vec();
+            xs.extend((-40..60).map(|i| T::from_f64(i as f64 * 0.0625 + 1e-3 * (i % 3) as f64)));
+            for &x in &xs {
+                assert_eq!(axis.coord(x), reference(x), "x = {x}");
+            }
+            assert_eq!(axis.coord(T::from_f64(f64::NAN)), 0);
+            assert_eq!(axis.coord(T::from_f64(1e30)), 9);
+            // On lanes, for every length around the lane widths and at
+            // every offset: the same coordinates, times the stride, set or
+            // added.
+            for n in 0..xs.len() {
+                let x = &xs[xs.len() - n..];
+                let mut out = vec![0u32; n];
+                T::cell_coords(x, axis.origin, axis.inv_cell_size, 9, 1, false, &mut out);
+                let want: Vec<u32> = x.iter().map(|&x| reference(x)).collect();
+                assert_eq!(out, want, "{n} positions");
+                T::cell_coords(x, axis.origin, axis.inv_cell_size, 9, 10, true, &mut out);
+                let want: Vec<u32> = want.iter().map(|&c| c * 11).collect();
+                assert_eq!(out, want, "{n} positions, added with stride 10");
+            }
         }
-        assert_eq!(axis.coord(f32::NAN), 0);
-        assert_eq!(axis.coord(1e30), 9);
+        check::<f32>();
+        check::<f64>();
     }
 
     /// Every wanted reach in the band `served_reach_band` gives is served

@@ -110,13 +110,39 @@ pub trait Real:
     fn round(self) -> Self;
     /// Largest integer not above.
     fn floor(self) -> Self;
+    /// The cell coordinates of positions `xs` on one axis, `floor((x -
+    /// origin) * inv)` clamped to `0..=last` (a NaN to 0), times `stride`:
+    /// written into `out` (`add` false) or added to it. On lanes, with the
+    /// bits of the scalar formula (the floor and the clamp are exact).
+    fn cell_coords(
+        xs: &[Self],
+        origin: Self,
+        inv: Self,
+        last: u32,
+        stride: u32,
+        add: bool,
+        out: &mut [u32],
+    );
     /// The SIMD lane vector of this scalar (see [`crate::lanes`]): 16 or 8
     /// lanes of f32, 8 or 4 of f64, by whether the build target has AVX-512.
     type Lanes: Num<Scalar = Self>;
 }
 
+/// The cell coordinate of one position (see [`Real::cell_coords`]).
+#[inline(always)]
+pub(crate) fn cell_coord<T: Real>(x: T, origin: T, inv: T, last: T) -> u32 {
+    let c = ((x - origin) * inv).floor();
+    // `>=` is false for a NaN: it becomes 0 here.
+    let c = if c >= T::splat(Default::default()) {
+        c
+    } else {
+        T::splat(Default::default())
+    };
+    (if c > last { last } else { c }).to_f64() as u32
+}
+
 macro_rules! scalar_num {
-    ($t:ty, $lanes:ty) => {
+    ($t:ty, $lanes:ty, $coord_lanes:ty, $int_lanes:ty, $coord_n:literal, $to_int:expr) => {
         impl Num for $t {
             type Scalar = $t;
             type Mask = bool;
@@ -235,12 +261,71 @@ macro_rules! scalar_num {
             fn floor(self) -> Self {
                 <$t>::floor(self)
             }
+            fn cell_coords(
+                xs: &[$t],
+                origin: $t,
+                inv: $t,
+                last: u32,
+                stride: u32,
+                add: bool,
+                out: &mut [u32],
+            ) {
+                type L = $coord_lanes;
+                type I = $int_lanes;
+                const N: usize = $coord_n;
+                let st = I::splat(stride as i32);
+                assert_eq!(xs.len(), out.len(), "a coordinate per position");
+                let lastf = last as $t;
+                let (o, s, l, z) = (
+                    L::splat(origin),
+                    L::splat(inv),
+                    L::splat(lastf),
+                    L::splat(0.0),
+                );
+                let whole = xs.len() / N * N;
+                for (x, c) in xs[..whole]
+                    .chunks_exact(N)
+                    .zip(out[..whole].chunks_exact_mut(N))
+                {
+                    let x = L::from(<[$t; N]>::try_from(x).expect("N lanes"));
+                    // The max takes its second operand where the first is
+                    // NaN (vmaxps), so a NaN becomes 0 as in `cell_coord`.
+                    let k = ((x - o) * s).floor().fast_max(z).fast_min(l);
+                    let k = $to_int(k) * st;
+                    let c: &mut [u32; N] = c.try_into().expect("N lanes");
+                    let k = if add {
+                        k + I::from(bytemuck::cast::<_, [i32; N]>(*c))
+                    } else {
+                        k
+                    };
+                    *c = bytemuck::cast(k.to_array());
+                }
+                for (x, c) in xs[whole..].iter().zip(&mut out[whole..]) {
+                    let k = cell_coord(*x, origin, inv, lastf) * stride;
+                    *c = if add { *c + k } else { k };
+                }
+            }
         }
     };
 }
 
-scalar_num!(f32, crate::lanes::F32Lanes);
-scalar_num!(f64, crate::lanes::F64Lanes);
+scalar_num!(
+    f32,
+    crate::lanes::F32Lanes,
+    wide::f32x8,
+    wide::i32x8,
+    8,
+    |k: wide::f32x8| k.fast_trunc_int()
+);
+// (f64x4 has no cheap conversion to i32 lanes: per lane, after the clamp.)
+scalar_num!(
+    f64,
+    crate::lanes::F64Lanes,
+    wide::f64x4,
+    wide::i32x4,
+    4,
+    |k: wide::f64x4| { wide::i32x4::from(k.to_array().map(|k| k as i32)) }
+);
 
 /// Shorthand for a constant in a generic formula.
 #[inline(always)]
