@@ -136,6 +136,7 @@ pub fn limit<T: Real, const D: usize>(
         "limiter without the grid's full links"
     );
     let cell_span = &spans.cell;
+    let cap = |s: u64| ratio_cap(s, ratio);
     list.par_iter()
         .with_min_len(LIMIT_MIN_LEN)
         .map(|&a| {
@@ -143,19 +144,24 @@ pub fn limit<T: Real, const D: usize>(
             // What a's own cell and its links hold: most particles need
             // no walk.
             let near = spans.near[grid.occupied_pos[grid.cell_of[a] as usize] as usize];
-            let shortest = std::cell::Cell::new(span[a]);
-            if near.0 < span[a] {
+            // The step is min(span a, min over b of cap(span b)), cap being
+            // monotonic: only a b whose cap is below the least so far can
+            // change it, and a cell none of whose spans has such a cap
+            // (most near a particle, whose neighbours' steps are within the
+            // ratio of its own) is not walked.
+            let least = std::cell::Cell::new(span[a]);
+            if cap(near.0) < span[a] {
                 each_neighbour(
                     grid,
                     pos,
                     h,
                     a,
-                    |c| cell_span[c].0 < shortest.get(),
-                    |b| span[b] < shortest.get(),
-                    |b| shortest.set(span[b]),
+                    |c| cap(cell_span[c].0) < least.get(),
+                    |b| cap(span[b]) < least.get(),
+                    |b| least.set(cap(span[b])),
                 );
             }
-            span[a].min(ratio_cap(shortest.get(), ratio))
+            least.get()
         })
         .collect_into_vec(steps);
 }

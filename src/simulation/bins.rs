@@ -857,4 +857,72 @@ mod tests {
             }
         }
     }
+
+    /// The limiter's walk gives each listed particle its own span capped
+    /// by `ratio_cap` of the shortest span within max(h_a, h_b) of it (a
+    /// brute force over every pair), for spans that differ by up to 2^10
+    /// between neighbours and lists from a few particles to all.
+    #[test]
+    fn limit_is_the_capped_shortest_neighbour_span() {
+        let s = ic::sedov::<f64, 2>(24, 1.0, 1.0, 5.0 / 3.0).unwrap();
+        let mut cfg = Config::new(2, 5.0 / 3.0);
+        cfg.timestep = TimeStepping::Bins;
+        let mut sim = Simulation::new(s.particles, s.domain, cfg).unwrap();
+        for _ in 0..5 {
+            sim.step().unwrap();
+        }
+        sim.grid.build_full_links();
+        let (p, dom, n) = (&sim.particles, sim.domain, sim.particles.len());
+        let near = |b: usize, a: usize| {
+            let mut r2 = 0.0;
+            for k in 0..2 {
+                let len = dom.hi[k] - dom.lo[k];
+                let mut d = p.pos[k][b] - p.pos[k][a];
+                if dom.periodic[k] {
+                    d -= len * (d / len).round();
+                }
+                r2 += d * d;
+            }
+            let h = p.h[a].max(p.h[b]);
+            r2 < h * h
+        };
+        let ratio = 4.0;
+        for (seed, pick) in [(1u64, 1usize), (2, 7), (3, 61), (4, 1), (5, 13)] {
+            // Spans 2^k ticks, k from a hash of the index: neighbours'
+            // steps apart by factors 1 to 2^10.
+            let span: Vec<u64> = (0..n as u64)
+                .map(|i| {
+                    let x = (i ^ seed).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 60;
+                    1u64 << (20 + (x % 11))
+                })
+                .collect();
+            let list: Vec<u32> = (0..n as u32).step_by(pick).collect();
+            let mut spans = crate::timebins::CellSpans::default();
+            crate::timebins::cell_spans(&sim.grid, &span, &list, &mut spans);
+            let mut steps = Vec::new();
+            crate::timebins::limit(
+                &sim.grid, &p.pos, &p.h, &list, &span, &spans, ratio, &mut steps,
+            );
+            let mut capped = 0;
+            for (&a, &got) in list.iter().zip(&steps) {
+                let a = a as usize;
+                let shortest = (0..n)
+                    .filter(|&b| near(b, a))
+                    .map(|b| span[b])
+                    .min()
+                    .unwrap();
+                let want = span[a].min(crate::timebins::ratio_cap(shortest, ratio));
+                assert_eq!(
+                    got, want,
+                    "particle {a}, seed {seed}, every {pick}-th listed"
+                );
+                capped += (want < span[a]) as usize;
+            }
+            assert!(
+                capped > 0 && capped < list.len(),
+                "{capped} of {} capped",
+                list.len()
+            );
+        }
+    }
 }
