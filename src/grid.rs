@@ -87,6 +87,15 @@ pub struct CellGrid<T: Real, const D: usize> {
     pub half_links: Vec<Link>,
     /// Per piece of cells, its half links while `link` makes them.
     link_pieces: Vec<Vec<Link>>,
+    /// What the last `link` linked, so the next one walks the stencils of
+    /// only the cells near a change (see `link`): per linear cell its
+    /// reach then (empty: no last link for these cells) and the range of
+    /// its half links in `prev_links` (`u32::MAX` where it was empty).
+    prev_reach: Vec<T>,
+    prev_at: Vec<(u32, u32)>,
+    prev_links: Vec<Link>,
+    /// Per linear cell, whether its links must be walked anew (scratch).
+    dirty: Vec<bool>,
     /// Per occupied cell, all its links (its half links and the half links
     /// of other cells to it, inverted): `full_links[full_start[p]..
     /// full_start[p + 1]]`; built on demand by [`CellGrid::build_full_links`].
@@ -164,6 +173,10 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             half_start: Vec::new(),
             half_links: Vec::new(),
             link_pieces: Vec::new(),
+            prev_reach: Vec::new(),
+            prev_at: Vec::new(),
+            prev_links: Vec::new(),
+            dirty: Vec::new(),
             full_start: Vec::new(),
             full_links: Vec::new(),
             full_fill: Vec::new(),
@@ -211,8 +224,10 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         support: T,
     ) -> Result<()> {
         self.requested = 0.0;
-        // The bands belong to the levels of the old cells.
+        // The bands belong to the levels of the old cells, and so do the
+        // last links.
         self.reach_band.clear();
+        self.prev_reach.clear();
         // New cells: the ranges must be filled anew even where every
         // particle keeps its cell number.
         self.cell_start.clear();
@@ -560,10 +575,14 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// the sorted order.
     pub fn link(&mut self, h: &[T], margin: f64) {
         self.reaches(h, margin);
+        self.mark_dirty();
         // In pieces of LINK_PIECE cells, in parallel: each piece's links
         // into its own buffer and every cell's count, then the counts
         // summed and the buffers joined in order: the same links in the
-        // same order for any split, from one walk of each stencil.
+        // same order for any split, from one walk of each stencil. A cell
+        // not `dirty` has the links it had (they are a function of its
+        // reach and of the occupancy and reaches of the cells in its
+        // stencil, all unchanged): copied, not walked.
         const LINK_PIECE: usize = 1024;
         let mut start = std::mem::take(&mut self.half_start);
         let mut links = std::mem::take(&mut self.half_links);
@@ -584,7 +603,13 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                 piece.clear();
                 for (k, &c) in counts.iter_mut().zip(occupied) {
                     let before = piece.len();
-                    grid.half_links_of(c as usize, |l| piece.push(l));
+                    let c = c as usize;
+                    if grid.dirty[c] {
+                        grid.half_links_of(c, |l| piece.push(l));
+                    } else {
+                        let (s, e) = grid.prev_at[c];
+                        piece.extend_from_slice(&grid.prev_links[s as usize..e as usize]);
+                    }
                     *k = (piece.len() - before) as u32;
                 }
             });
@@ -603,8 +628,93 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         self.link_pieces = pieces;
         self.half_start = start;
         self.half_links = links;
+        self.keep_links();
         self.renew_generation();
         self.full_built = false;
+    }
+
+    /// Marks (`dirty`) the cells whose links `link` must walk: all of them
+    /// after a new plan; else those within the largest stencil of a cell
+    /// whose occupancy or reach differs from the last link's (a cell's
+    /// links read only cells within its stencil, `half_links_of`).
+    fn mark_dirty(&mut self) {
+        let total: usize = self.dims.iter().product();
+        self.dirty.clear();
+        if self.prev_reach.len() != total || self.prev_at.len() != total {
+            self.dirty.resize(total, true);
+            return;
+        }
+        self.dirty.resize(total, false);
+        let z = T::splat(Default::default());
+        let rmax = self
+            .cell_reach
+            .iter()
+            .fold(z, |m, &r| larger_h(m, r))
+            .to_f64();
+        let k: [i32; D] = std::array::from_fn(|a| {
+            let k = (rmax / self.cell_size[a].to_f64() + SLACK).ceil() as i64;
+            k.clamp(1, self.dims[a] as i64) as i32
+        });
+        let side: usize = k.iter().map(|&k| 2 * k as usize + 1).product();
+        let mut marked = 0usize;
+        for c in 0..total {
+            let occupied = self.cell_start[c] != self.cell_end[c];
+            let was = self.prev_at[c].0 != u32::MAX;
+            if occupied == was && self.cell_reach[c] == self.prev_reach[c] {
+                continue;
+            }
+            marked += side;
+            if marked > total {
+                // Changes all over: every cell is walked.
+                self.dirty.iter_mut().for_each(|d| *d = true);
+                return;
+            }
+            let cc = self.coords(c);
+            // Every offset in -k..=k per axis (an odometer), wrapped on
+            // periodic axes, dropped past the edge of open ones.
+            let mut off: [i32; D] = std::array::from_fn(|a| -k[a]);
+            loop {
+                let mut at = [0u32; D];
+                let mut inside = true;
+                for a in 0..D {
+                    let n = self.dims[a] as i64;
+                    let x = cc[a] as i64 + off[a] as i64;
+                    at[a] = if self.periodic[a] {
+                        x.rem_euclid(n) as u32
+                    } else {
+                        inside &= (0..n).contains(&x);
+                        x.clamp(0, n - 1) as u32
+                    };
+                }
+                if inside {
+                    let l = self.linear(at);
+                    self.dirty[l] = true;
+                }
+                let mut a = 0;
+                while a < D && off[a] == k[a] {
+                    off[a] = -k[a];
+                    a += 1;
+                }
+                if a == D {
+                    break;
+                }
+                off[a] += 1;
+            }
+        }
+    }
+
+    /// Keeps what `link` just linked for the next (`prev_*`).
+    fn keep_links(&mut self) {
+        let total: usize = self.dims.iter().product();
+        self.prev_reach.clear();
+        self.prev_reach.extend_from_slice(&self.cell_reach);
+        self.prev_at.clear();
+        self.prev_at.resize(total, (u32::MAX, 0));
+        for (p, &c) in self.occupied.iter().enumerate() {
+            self.prev_at[c as usize] = (self.half_start[p], self.half_start[p + 1]);
+        }
+        self.prev_links.clear();
+        self.prev_links.extend_from_slice(&self.half_links);
     }
 
     /// A new `generation` with the links kept: after a sort that moved
@@ -1100,6 +1210,65 @@ mod tests {
             );
         }
         assert!(banded > 1000, "only {banded} reaches in a band");
+    }
+
+    /// `link` after moves of particles and changes of h walks only the
+    /// cells near a change and copies the others' links: the same links,
+    /// in the same order, as a walk of every cell, through a sequence of
+    /// sorts and relinks (periodic and open boxes, 2D and 3D, h spread 3x).
+    #[test]
+    fn links_near_changes_are_the_links_of_a_full_walk() {
+        fn check<const D: usize>(periodic: bool) {
+            let mut rng = crate::ic::SplitMix64(7 + D as u64);
+            let n = 3000;
+            let mut p = Particles::<f32, D>::zeros(n);
+            for x in p.pos.iter_mut().flatten() {
+                *x = rng.uniform() as f32;
+            }
+            let support = if D == 2 { 0.04 } else { 0.12 };
+            for h in p.h.iter_mut() {
+                *h = support * (0.5 + rng.uniform() as f32);
+            }
+            let domain = if periodic {
+                Domain::periodic([0.0; D], [1.0; D]).unwrap()
+            } else {
+                Domain::open()
+            };
+            let mut grid = CellGrid::new(1);
+            grid.plan(&domain, &p.pos, support).unwrap();
+            let mut copied = 0;
+            for round in 0..12 {
+                grid.sort_and_fill(&mut p, &mut Vec::new());
+                grid.link(&p.h, 1.05);
+                let mut full = grid.clone();
+                full.prev_reach.clear();
+                full.link(&p.h, 1.05);
+                assert_eq!(grid.half_start, full.half_start, "{D}D round {round}");
+                assert_eq!(grid.half_links, full.half_links, "{D}D round {round}");
+                copied += grid.dirty.iter().filter(|&&d| !d).count();
+                // A few particles move (some across cells), a few h grow
+                // or shrink (some past their cell's reach), the order stays.
+                let moves = if round % 3 == 0 { 40 } else { 3 };
+                for _ in 0..moves {
+                    let i = (rng.uniform() * n as f64) as usize % n;
+                    for a in 0..D {
+                        let x = p.pos[a][i] + (rng.uniform() as f32 - 0.5) * 0.05;
+                        p.pos[a][i] = if periodic {
+                            x.rem_euclid(1.0)
+                        } else {
+                            x.clamp(0.0, 1.0)
+                        };
+                    }
+                    let j = (rng.uniform() * n as f64) as usize % n;
+                    p.h[j] *= 0.7 + 0.6 * rng.uniform() as f32;
+                }
+            }
+            assert!(copied > 0, "{D}D: every cell walked in every round");
+        }
+        check::<2>(true);
+        check::<2>(false);
+        check::<3>(true);
+        check::<3>(false);
     }
 
     #[test]
