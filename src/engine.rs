@@ -733,12 +733,19 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
 fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
     grid: &CellGrid<T, D>,
     geo: Geometry<'_, T, D>,
-    segments: &[Target],
+    segments: &[CellRun],
     blocks: &mut Vec<JBlock<T>>,
 ) {
     blocks.clear();
-    for t in segments {
-        target_blocks::<T, V, D>(grid, geo, t, false, blocks);
+    for s in segments {
+        let t = Target {
+            start: grid.cell_start[s.first as usize],
+            end: grid.cell_end[s.last as usize],
+            image: s.image,
+            offset: grid.cell_start[s.first as usize],
+            own: true,
+        };
+        target_blocks::<T, V, D>(grid, geo, &t, false, blocks);
     }
 }
 
@@ -1017,28 +1024,42 @@ struct GatherScratch<T> {
 }
 
 /// The merged neighbour segments ([`link_targets`], [`merge_targets`]) of
-/// the cells the gathers visited, kept while the grid keeps its
-/// generation (its links and cell ranges): the passes of one step (the h
-/// iteration's, the refresh of the inactive neighbours, the force pass)
-/// visit the same cells, and made once they are a lookup.
+/// the cells the gathers visited, by cells ([`CellRun`]), kept while the
+/// grid keeps its links (its link generation): the passes of one step (the
+/// h iteration's, the refresh of the inactive neighbours, the force pass)
+/// and of the sub-steps until the next link visit the same cells, and made
+/// once they are a lookup.
 #[derive(Debug, Default)]
 struct SegmentCache {
-    /// The grid generation the segments belong to.
+    /// The grid's link generation the segments belong to.
     generation: u64,
     /// Per occupied cell (position in `occupied`), its range in
     /// `segments`; `u32::MAX` at the start where not made yet.
     at: Vec<(u32, u32)>,
-    segments: Vec<Target>,
+    segments: Vec<CellRun>,
     /// Scratch of one cell's segments.
     one: Vec<Target>,
 }
 
+/// A merged neighbour segment by its cells: the particles of cells `first`
+/// to `last` (linear indices; cells whose Morton keys follow each other,
+/// so their particles are one range) in periodic image `image`. By cells
+/// rather than particle ranges, it stands while the links do (a sort that
+/// moves particles between cells moves the ranges, not which cells merge:
+/// two occupied cells with consecutive keys are always adjacent).
+#[derive(Debug, Clone, Copy)]
+struct CellRun {
+    first: u32,
+    last: u32,
+    image: u32,
+}
+
 impl SegmentCache {
     /// Makes the segments of every cell of `list` not made yet (for the
-    /// grid's current generation).
+    /// grid's current links).
     fn cover<T: Real, const D: usize>(&mut self, grid: &CellGrid<T, D>, list: &[u32]) {
-        if self.generation != grid.generation || self.at.len() != grid.occupied.len() {
-            self.generation = grid.generation;
+        if self.generation != grid.link_generation || self.at.len() != grid.occupied.len() {
+            self.generation = grid.link_generation;
             self.at.clear();
             self.at.resize(grid.occupied.len(), (u32::MAX, 0));
             self.segments.clear();
@@ -1050,13 +1071,17 @@ impl SegmentCache {
             link_targets(grid, Some(c), grid.full(p), &mut self.one);
             merge_targets(grid, &mut self.one);
             let start = self.segments.len() as u32;
-            self.segments.extend_from_slice(&self.one);
+            self.segments.extend(self.one.iter().map(|t| CellRun {
+                first: grid.cell_of[t.start as usize],
+                last: grid.cell_of[t.end as usize - 1],
+                image: t.image,
+            }));
             self.at[p] = (start, self.segments.len() as u32);
         }
     }
 
     /// The segments of the occupied cell at position `p` (after `cover`).
-    fn of(&self, p: usize) -> &[Target] {
+    fn of(&self, p: usize) -> &[CellRun] {
         let (s, e) = self.at[p];
         &self.segments[s as usize..e as usize]
     }

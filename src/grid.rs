@@ -107,6 +107,10 @@ pub struct CellGrid<T: Real, const D: usize> {
     /// Set anew (unique over all grids) by every `link`: what a schedule
     /// was planned for.
     pub generation: u64,
+    /// Set anew (unique over all grids) by every `link` only: the links
+    /// and the occupied cells stand while it does, whatever the particle
+    /// ranges (what the gathers' merged segments of cells depend on).
+    pub link_generation: u64,
     full_built: bool,
     /// `cell_start[c]..cell_end[c]` are the particles of cell c (linear index).
     pub cell_start: Vec<u32>,
@@ -181,6 +185,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             full_links: Vec::new(),
             full_fill: Vec::new(),
             generation: 0,
+            link_generation: 0,
             full_built: false,
             cell_of: Vec::new(),
             cell_key: Vec::new(),
@@ -563,6 +568,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         self.half_links.clear();
         self.half_start.clear();
         self.generation = 0;
+        self.link_generation = 0;
         self.full_built = false;
     }
 
@@ -630,6 +636,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         self.half_links = links;
         self.keep_links();
         self.renew_generation();
+        self.link_generation = self.generation;
         self.full_built = false;
     }
 
