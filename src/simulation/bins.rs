@@ -791,6 +791,28 @@ mod tests {
     /// within max(h_a, h_b) REACH_MARGIN (nearest periodic image), found by brute force
     /// over every pair, for updated sets of several shapes on a grid left
     /// mid-block by a Sedov run.
+    /// Whether b lies within `margin` max(h_a, h_b) of a (the nearest
+    /// periodic image): the brute force the tests compare with.
+    fn within(
+        p: &crate::particles::Particles<f64, 2>,
+        dom: &crate::domain::Domain<f64, 2>,
+        a: usize,
+        b: usize,
+        margin: f64,
+    ) -> bool {
+        let mut r2 = 0.0;
+        for k in 0..2 {
+            let len = dom.hi[k] - dom.lo[k];
+            let mut d = p.pos[k][b] - p.pos[k][a];
+            if dom.periodic[k] {
+                d -= len * (d / len).round();
+            }
+            r2 += d * d;
+        }
+        let h = p.h[a].max(p.h[b]) * margin;
+        r2 < h * h
+    }
+
     #[test]
     fn ring_is_the_inactive_particles_within_reach_of_updated_ones() {
         let s = ic::sedov::<f64, 2>(24, 1.0, 1.0, 5.0 / 3.0).unwrap();
@@ -831,19 +853,7 @@ mod tests {
             sim.updating = chosen.clone();
             sim.select_ring();
             let p = &sim.particles;
-            let near = |b: usize, a: usize| {
-                let mut r2 = 0.0;
-                for k in 0..2 {
-                    let len = dom.hi[k] - dom.lo[k];
-                    let mut d = p.pos[k][b] - p.pos[k][a];
-                    if dom.periodic[k] {
-                        d -= len * (d / len).round();
-                    }
-                    r2 += d * d;
-                }
-                let h = p.h[a].max(p.h[b]) * super::REACH_MARGIN;
-                r2 < h * h
-            };
+            let near = |b: usize, a: usize| within(p, &dom, a, b, super::REACH_MARGIN);
             let expected: Vec<u32> = (0..n as u32)
                 .filter(|&b| {
                     p.step_end[b as usize] != tick
@@ -873,19 +883,7 @@ mod tests {
         }
         sim.grid.build_full_links();
         let (p, dom, n) = (&sim.particles, sim.domain, sim.particles.len());
-        let near = |b: usize, a: usize| {
-            let mut r2 = 0.0;
-            for k in 0..2 {
-                let len = dom.hi[k] - dom.lo[k];
-                let mut d = p.pos[k][b] - p.pos[k][a];
-                if dom.periodic[k] {
-                    d -= len * (d / len).round();
-                }
-                r2 += d * d;
-            }
-            let h = p.h[a].max(p.h[b]);
-            r2 < h * h
-        };
+        let near = |b: usize, a: usize| within(p, &dom, a, b, 1.0);
         let ratio = 4.0;
         for (seed, pick) in [(1u64, 1usize), (2, 7), (3, 61), (4, 1), (5, 13)] {
             // Spans 2^k ticks, k from a hash of the index: neighbours'
