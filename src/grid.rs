@@ -1105,12 +1105,7 @@ impl<T: Real> Axis<T> {
     /// [`Real::cell_coords`], which the sort uses.
     #[inline(always)]
     fn coord(&self, x: T) -> u32 {
-        crate::real::cell_coord(
-            x,
-            self.origin,
-            self.inv_cell_size,
-            T::from_f64(self.last as f64),
-        )
+        crate::real::cell_coord(x, self.origin, self.inv_cell_size, self.last)
     }
 }
 
@@ -1136,11 +1131,11 @@ mod tests {
     /// infinities included.
     #[test]
     fn axis_coord_is_the_clamped_floor() {
-        fn check<T: Real>() {
+        fn check<T: Real>(last: u32, scale: f64) {
             let axis = Axis {
                 origin: T::from_f64(-1.0),
-                inv_cell_size: T::from_f64(4.0),
-                last: 9,
+                inv_cell_size: T::from_f64(4.0 * scale),
+                last,
             };
             let reference = |x: T| {
                 let c = ((x - axis.origin) * axis.inv_cell_size).to_f64().floor();
@@ -1159,26 +1154,35 @@ mod tests {
             .to_vec();
             xs.extend((-40..60).map(|i| T::from_f64(i as f64 * 0.0625 + 1e-3 * (i % 3) as f64)));
             for &x in &xs {
-                assert_eq!(axis.coord(x), reference(x), "x = {x}");
+                assert_eq!(axis.coord(x), reference(x), "x = {x}, last {last}");
             }
             assert_eq!(axis.coord(T::from_f64(f64::NAN)), 0);
-            assert_eq!(axis.coord(T::from_f64(1e30)), 9);
+            assert_eq!(axis.coord(T::from_f64(1e30)), last);
             // On lanes, for every length around the lane widths and at
             // every offset: the same coordinates, times the stride, set or
             // added.
+            let (o, inv) = (axis.origin, axis.inv_cell_size);
             for n in 0..xs.len() {
                 let x = &xs[xs.len() - n..];
                 let mut out = vec![0u32; n];
-                T::cell_coords(x, axis.origin, axis.inv_cell_size, 9, 1, false, &mut out);
+                T::cell_coords(x, o, inv, last, 1, false, &mut out);
                 let want: Vec<u32> = x.iter().map(|&x| reference(x)).collect();
-                assert_eq!(out, want, "{n} positions");
-                T::cell_coords(x, axis.origin, axis.inv_cell_size, 9, 10, true, &mut out);
-                let want: Vec<u32> = want.iter().map(|&c| c * 11).collect();
-                assert_eq!(out, want, "{n} positions, added with stride 10");
+                assert_eq!(out, want, "{n} positions, last {last}");
+                if last < 1000 {
+                    T::cell_coords(x, o, inv, last, 10, true, &mut out);
+                    let want: Vec<u32> = want.iter().map(|&c| c * 11).collect();
+                    assert_eq!(out, want, "{n} positions, added with stride 10");
+                }
             }
         }
-        check::<f32>();
-        check::<f64>();
+        check::<f32>(9, 1.0);
+        check::<f64>(9, 1.0);
+        // A last cell past 2^24, which f32 does not hold exactly, reached
+        // by positions that round to integers above and below it.
+        for last in [(1 << 24) + 1, (1 << 25) + 3] {
+            check::<f32>(last, last as f64 / 12.0);
+            check::<f64>(last, last as f64 / 12.0);
+        }
     }
 
     /// Every wanted reach in the band `served_reach_band` gives is served

@@ -111,9 +111,10 @@ pub trait Real:
     /// Largest integer not above.
     fn floor(self) -> Self;
     /// The cell coordinates of positions `xs` on one axis, `floor((x -
-    /// origin) * inv)` clamped to `0..=last` (a NaN to 0), times `stride`:
-    /// written into `out` (`add` false) or added to it. On lanes, with the
-    /// bits of the scalar formula (the floor and the clamp are exact).
+    /// origin) * inv)` clamped to `0..=last` (a NaN to 0; `last` below
+    /// 2^31), times `stride`: written into `out` (`add` false) or added to
+    /// it. On lanes, with the bits of the scalar formula (the floor and
+    /// the clamps are exact).
     fn cell_coords(
         xs: &[Self],
         origin: Self,
@@ -128,9 +129,14 @@ pub trait Real:
     type Lanes: Num<Scalar = Self>;
 }
 
+/// The largest f32 below 2^31, exact in f64 too: coordinates are clamped
+/// to it as floats, then to the last cell as integers, which is exact
+/// where the last cell is not an f32 (past 2^24).
+const COORD_CAP: f64 = 2147483520.0;
+
 /// The cell coordinate of one position (see [`Real::cell_coords`]).
 #[inline(always)]
-pub(crate) fn cell_coord<T: Real>(x: T, origin: T, inv: T, last: T) -> u32 {
+pub(crate) fn cell_coord<T: Real>(x: T, origin: T, inv: T, last: u32) -> u32 {
     let c = ((x - origin) * inv).floor();
     // `>=` is false for a NaN: it becomes 0 here.
     let c = if c >= T::splat(Default::default()) {
@@ -138,7 +144,8 @@ pub(crate) fn cell_coord<T: Real>(x: T, origin: T, inv: T, last: T) -> u32 {
     } else {
         T::splat(Default::default())
     };
-    (if c > last { last } else { c }).to_f64() as u32
+    let cap = T::from_f64(COORD_CAP);
+    ((if c < cap { c } else { cap }).to_f64() as u32).min(last)
 }
 
 macro_rules! scalar_num {
@@ -275,11 +282,12 @@ macro_rules! scalar_num {
                 const N: usize = $coord_n;
                 let st = I::splat(stride as i32);
                 assert_eq!(xs.len(), out.len(), "a coordinate per position");
-                let lastf = last as $t;
+                assert!(last <= COORD_CAP as u32, "{last} cells on an axis");
+                let li = I::splat(last as i32);
                 let (o, s, l, z) = (
                     L::splat(origin),
                     L::splat(inv),
-                    L::splat(lastf),
+                    L::splat(COORD_CAP as $t),
                     L::splat(0.0),
                 );
                 let whole = xs.len() / N * N;
@@ -291,7 +299,7 @@ macro_rules! scalar_num {
                     // The max takes its second operand where the first is
                     // NaN (vmaxps), so a NaN becomes 0 as in `cell_coord`.
                     let k = ((x - o) * s).floor().fast_max(z).fast_min(l);
-                    let k = $to_int(k) * st;
+                    let k = $to_int(k).min(li) * st;
                     let c: &mut [u32; N] = c.try_into().expect("N lanes");
                     let k = if add {
                         k + I::from(bytemuck::cast::<_, [i32; N]>(*c))
@@ -301,7 +309,7 @@ macro_rules! scalar_num {
                     *c = bytemuck::cast(k.to_array());
                 }
                 for (x, c) in xs[whole..].iter().zip(&mut out[whole..]) {
-                    let k = cell_coord(*x, origin, inv, lastf) * stride;
+                    let k = cell_coord(*x, origin, inv, last) * stride;
                     *c = if add { *c + k } else { k };
                 }
             }
