@@ -651,17 +651,15 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             self.dirty.resize(total, true);
             return;
         }
-        self.dirty.resize(total, false);
+        let mut dirty = std::mem::take(&mut self.dirty);
+        dirty.resize(total, false);
         let z = T::splat(Default::default());
         let rmax = self
             .cell_reach
             .iter()
             .fold(z, |m, &r| larger_h(m, r))
             .to_f64();
-        let k: [i32; D] = std::array::from_fn(|a| {
-            let k = (rmax / self.cell_size[a].to_f64() + SLACK).ceil() as i64;
-            k.clamp(1, self.dims[a] as i64) as i32
-        });
+        let k = self.stencil(rmax);
         let side: usize = k.iter().map(|&k| 2 * k as usize + 1).product();
         let mut marked = 0usize;
         for c in 0..total {
@@ -673,41 +671,19 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             marked += side;
             if marked > total {
                 // Changes all over: every cell is walked.
-                self.dirty.iter_mut().for_each(|d| *d = true);
-                return;
+                dirty.iter_mut().for_each(|d| *d = true);
+                break;
             }
+            // The cells of the largest stencil around it (as
+            // `half_links_of` finds them).
             let cc = self.coords(c);
-            // Every offset in -k..=k per axis (an odometer), wrapped on
-            // periodic axes, dropped past the edge of open ones.
-            let mut off: [i32; D] = std::array::from_fn(|a| -k[a]);
-            loop {
-                let mut at = [0u32; D];
-                let mut inside = true;
-                for a in 0..D {
-                    let n = self.dims[a] as i64;
-                    let x = cc[a] as i64 + off[a] as i64;
-                    at[a] = if self.periodic[a] {
-                        x.rem_euclid(n) as u32
-                    } else {
-                        inside &= (0..n).contains(&x);
-                        x.clamp(0, n - 1) as u32
-                    };
+            each_offset(k, |off| {
+                if let Some(nb) = self.neighbour(cc, off) {
+                    dirty[nb.cell] = true;
                 }
-                if inside {
-                    let l = self.linear(at);
-                    self.dirty[l] = true;
-                }
-                let mut a = 0;
-                while a < D && off[a] == k[a] {
-                    off[a] = -k[a];
-                    a += 1;
-                }
-                if a == D {
-                    break;
-                }
-                off[a] += 1;
-            }
+            });
         }
+        self.dirty = dirty;
     }
 
     /// Keeps what `link` just linked for the next (`prev_*`).
@@ -749,38 +725,20 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     fn half_links_of(&self, cell: usize, mut f: impl FnMut(Link)) {
         let r = self.cell_reach[cell].to_f64();
         let cc = self.coords(cell);
-        // Offsets per axis: enough cells to cover r, plus the slack.
-        let k: [i32; D] = std::array::from_fn(|a| {
-            let k = (r / self.cell_size[a].to_f64() + SLACK).ceil() as i64;
-            k.clamp(1, self.dims[a] as i64) as i32
-        });
-        // Every offset in -k..=k per axis, axis 0 fastest (an odometer).
-        let mut next: [i32; D] = std::array::from_fn(|a| -k[a]);
-        let mut done = false;
-        while !done {
-            let off = next;
-            done = true;
-            for a in 0..D {
-                if next[a] < k[a] {
-                    next[a] += 1;
-                    done = false;
-                    break;
-                }
-                next[a] = -k[a];
-            }
+        each_offset(self.stencil(r), |off| {
             if off.iter().all(|&o| o == 0) {
-                continue;
+                return;
             }
             // Nearest points of the two cells: (|o| - 1) cells apart per axis.
             let d2 = self.gap2(off);
             if d2 >= r * r {
-                continue;
+                return;
             }
             let Some(nb) = self.neighbour(cc, off) else {
-                continue;
+                return;
             };
             if self.cell_start[nb.cell] == self.cell_end[nb.cell] {
-                continue;
+                return;
             }
             // Both reaches cover the gap: the half-stencil offset links
             // (as in a uniform grid, so linked cells tend to follow each
@@ -794,7 +752,16 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                     image: nb.image,
                 });
             }
-        }
+        });
+    }
+
+    /// The offsets per axis (in cells) of the stencil of reach `r`:
+    /// enough cells to cover it, plus the slack, at most the axis.
+    fn stencil(&self, r: f64) -> [i32; D] {
+        std::array::from_fn(|a| {
+            let k = (r / self.cell_size[a].to_f64() + SLACK).ceil() as i64;
+            k.clamp(1, self.dims[a] as i64) as i32
+        })
     }
 
     /// Builds `full_links` (every cell's links in both directions) from the
@@ -1087,6 +1054,24 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     #[inline]
     pub fn range(&self, cell: usize) -> std::ops::Range<usize> {
         self.cell_start[cell] as usize..self.cell_end[cell] as usize
+    }
+}
+
+/// Calls `f` with every offset in -k..=k per axis, axis 0 fastest (the
+/// order of the links).
+fn each_offset<const D: usize>(k: [i32; D], mut f: impl FnMut([i32; D])) {
+    let mut off: [i32; D] = std::array::from_fn(|a| -k[a]);
+    loop {
+        f(off);
+        let mut a = 0;
+        while a < D && off[a] == k[a] {
+            off[a] = -k[a];
+            a += 1;
+        }
+        if a == D {
+            return;
+        }
+        off[a] += 1;
     }
 }
 
