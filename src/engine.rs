@@ -876,7 +876,7 @@ fn each_chunk<T: Send, S: Send>(
                 (*l, *r) = std::mem::take(l).split_at_mut(cut);
             }
             let (sl, sr) = scratch.split_at_mut(mid);
-            rayon::join(
+            crate::parallel::join(
                 || each_chunk(&ranges[..mid], first, own, len, sl, f),
                 || each_chunk(&ranges[mid..], first + mid, right, len, sr, f),
             );
@@ -914,7 +914,7 @@ fn each_piece<T: Send, S: Send>(
     let (l0, l1) = list.split_at(cut);
     let (b0, b1) = buf.split_at_mut(cut * len);
     let (s0, s1) = scratch.split_at_mut(mid);
-    rayon::join(
+    crate::parallel::join(
         || each_piece(l0, b0, len, s0, f),
         || each_piece(l1, b1, len, s1, f),
     );

@@ -22,6 +22,7 @@ pub mod kernel;
 pub mod lanes;
 pub mod morton;
 pub mod options;
+mod parallel;
 pub mod particles;
 pub mod problem;
 pub mod real;

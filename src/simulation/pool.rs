@@ -52,9 +52,15 @@ static GLOBAL_STAND_IN: std::sync::OnceLock<rayon::ThreadPool> = std::sync::Once
 
 /// Runs `f` in `pool` (nested calls inside it run inline).
 pub(super) fn in_pool<R: Send>(pool: &Pool, f: impl FnOnce() -> R + Send) -> R {
+    crate::parallel::erased(|job| run_in(pool, job), f)
+}
+
+/// [`in_pool`] for a job run once, compiled once (see `crate::parallel`).
+#[inline(never)]
+fn run_in(pool: &Pool, job: &mut (dyn FnMut() + Send)) {
     match pool {
-        // On one of the global pool's workers (scope moves `f` there when
-        // called from outside; inside, it runs `f` where it is).
+        // On one of the global pool's workers (scope moves `job` there when
+        // called from outside; inside, it runs `job` where it is).
         Pool::Global if JOINED_CALLER_POOL.with(|j| j.get()) && !inside_stand_in() => {
             GLOBAL_STAND_IN
                 .get_or_init(|| {
@@ -66,12 +72,12 @@ pub(super) fn in_pool<R: Send>(pool: &Pool, f: impl FnOnce() -> R + Send) -> R {
                         .build()
                         .expect("cannot start the thread pool")
                 })
-                .install(f)
+                .install(job)
         }
-        Pool::Global => rayon::scope(|_| f()),
-        Pool::Inline => f(),
-        Pool::Own(p) => p.install(f),
-        Pool::Caller => CALLER_POOL.with(|p| p.install(f)),
+        Pool::Global => rayon::scope(|_| job()),
+        Pool::Inline => job(),
+        Pool::Own(p) => p.install(job),
+        Pool::Caller => CALLER_POOL.with(|p| p.install(job)),
     }
 }
 
