@@ -7,7 +7,7 @@
 //! does it once for the C ABI and the Python package alike.
 //!
 //! The header `include/simd_sph.h` is generated from this file by cbindgen
-//! (`cargo run -p simd-sph-capi --example write_header`); the test
+//! (`SIMD_SPH_WRITE_HEADER=1 cargo test -p simd-sph-capi --test header`); the test
 //! `tests/header.rs` fails when the committed header is out of date. The
 //! header's top comment (`cbindgen.toml`) documents ownership, thread safety,
 //! status codes and array layouts.
