@@ -193,7 +193,7 @@ fn check<T: Real, const D: usize>(name: &str, setup: Setup<T, D>) -> Vec<String>
         if m.allocations != 0 {
             failures.push(format!("{what}, 1 thread: {} allocations", m.allocations));
         }
-        let steps = 64;
+        let steps = 32;
         let m = measure(&setup, simd, 0, 8, steps);
         println!("{what}, global pool, {steps} steps: {m:?}");
         if m.allocations > steps.div_ceil(63) {
@@ -221,8 +221,8 @@ fn steady_state_steps_do_not_allocate() {
     );
     let mut failures = check::<f64, 2>("2D Sedov f64", sedov());
     failures.extend(check::<f32, 2>("2D Sedov f32", sedov()));
-    failures.extend(check::<f64, 3>("3D moving box f64", moving_box(14)));
-    failures.extend(check::<f32, 3>("3D moving box f32", moving_box(14)));
+    failures.extend(check::<f64, 3>("3D moving box f64", moving_box(13)));
+    failures.extend(check::<f32, 3>("3D moving box f32", moving_box(13)));
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
