@@ -369,17 +369,42 @@ pub struct Run {
 /// Runs are copied run by run below one per this many particles.
 const FEW_RUNS: usize = 16;
 
-/// The runs of `order`, in destination order, into `runs`.
+/// The runs of `order`, in destination order, into `runs`. After a sort
+/// that moved few particles the runs are long: past each entry, whole
+/// pieces that continue its run are taken at once (one comparison of a
+/// piece with the run's next sources, which compiles to a few vector
+/// compares), the entries one at a time only where a run may end.
 pub fn order_runs(order: &[u32], runs: &mut Vec<Run>) {
+    const PIECE: usize = 16;
     runs.clear();
-    for (i, &o) in order.iter().enumerate() {
-        match runs.last_mut() {
-            Some(r) if r.src + r.len == o => r.len += 1,
-            _ => runs.push(Run {
-                dst: i as u32,
-                src: o,
-                len: 1,
-            }),
+    let n = order.len();
+    let mut i = 0;
+    while i < n {
+        let o = order[i];
+        let r = match runs.last_mut() {
+            Some(r) if r.src + r.len == o => r,
+            _ => {
+                runs.push(Run {
+                    dst: i as u32,
+                    src: o,
+                    len: 0,
+                });
+                runs.last_mut().expect("just pushed")
+            }
+        };
+        r.len += 1;
+        i += 1;
+        while i + PIECE <= n {
+            let next = r.src + r.len;
+            let piece = &order[i..i + PIECE];
+            let continues = (0..PIECE as u32)
+                .zip(piece)
+                .fold(true, |ok, (k, &x)| ok & (x == next.wrapping_add(k)));
+            if !continues {
+                break;
+            }
+            r.len += PIECE as u32;
+            i += PIECE;
         }
     }
 }
@@ -515,6 +540,46 @@ mod tests {
             copy_runs(&mut c.step_begin, &runs, &mut Vec::new());
             copy_runs(&mut c.step_end, &runs, &mut Vec::new());
             assert_eq!(a, c);
+        }
+    }
+
+    /// The runs are the maximal runs of the order, found one entry at a
+    /// time: for orders of every length around the pieces, with breaks at
+    /// every place in and around them.
+    #[test]
+    fn order_runs_are_the_maximal_runs() {
+        fn one_at_a_time(order: &[u32]) -> Vec<Run> {
+            let mut runs: Vec<Run> = Vec::new();
+            for (i, &o) in order.iter().enumerate() {
+                match runs.last_mut() {
+                    Some(r) if r.src + r.len == o => r.len += 1,
+                    _ => runs.push(Run {
+                        dst: i as u32,
+                        src: o,
+                        len: 1,
+                    }),
+                }
+            }
+            runs
+        }
+        let mut runs = Vec::new();
+        for n in [0usize, 1, 2, 15, 16, 17, 31, 32, 33, 50, 100] {
+            let identity: Vec<u32> = (0..n as u32).collect();
+            let reversed: Vec<u32> = (0..n as u32).rev().collect();
+            let mut orders = vec![identity.clone(), reversed];
+            for a in 0..n {
+                for b in [a + 1, a + 2, a + 17] {
+                    if b < n {
+                        let mut o = identity.clone();
+                        o.swap(a, b);
+                        orders.push(o);
+                    }
+                }
+            }
+            for o in &orders {
+                order_runs(o, &mut runs);
+                assert_eq!(runs, one_at_a_time(o), "order {o:?}");
+            }
         }
     }
 }
