@@ -134,6 +134,8 @@ pub struct CellGrid<T: Real, const D: usize> {
     moved_at: Vec<u32>,
     /// The runs of `order` (scratch of `sort_and_fill`).
     runs: Vec<crate::particles::Run>,
+    /// The second half's scratch of the parallel permutation.
+    permute_scratch: Vec<T>,
     /// `occupied` before the last `fill_ranges` (scratch).
     occupied_before: Vec<u32>,
     /// Whether the last `fill_ranges` left `occupied` as it was.
@@ -195,6 +197,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             moved: Vec::new(),
             moved_at: Vec::new(),
             runs: Vec::new(),
+            permute_scratch: Vec::new(),
             occupied_before: Vec::new(),
             same_occupied: false,
             sorted_cells: Vec::new(),
@@ -931,7 +934,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
         // The keys are spent: they hold the permuted ids meanwhile.
         crate::particles::order_runs(&self.order, &mut self.runs);
-        p.permute_runs(&self.order, &self.runs, scratch, &mut self.keys);
+        p.permute_runs(
+            &self.order,
+            &self.runs,
+            [scratch, &mut self.permute_scratch],
+            &mut self.keys,
+        );
         crate::particles::permuted(
             &self.cell_of,
             &self.order,

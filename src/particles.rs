@@ -233,21 +233,50 @@ impl<T: Real, const D: usize> Particles<T, D> {
     /// ([`order_runs`]): when there are few (a sort after a few particles
     /// changed cell moves whole stretches by one place), each field is
     /// copied run by run, a memcpy each, instead of element by element.
+    /// The fields in two halves of about equal bytes, in parallel (in the
+    /// current rayon pool), each half with its own scratch.
     pub fn permute_runs(
         &mut self,
         order: &[u32],
         runs: &[Run],
-        scratch: &mut Vec<T>,
+        scratch: [&mut Vec<T>; 2],
         id_scratch: &mut Vec<u64>,
     ) {
         debug_assert_eq!(order.len(), self.len());
+        let [scratch, second] = scratch;
         if !few_runs(runs, order.len()) {
             return self.permute_with(order, scratch, id_scratch);
         }
-        self.for_each_real_field(|_, field| copy_runs(field, runs, scratch));
-        copy_runs(&mut self.id, runs, id_scratch);
-        copy_runs(&mut self.step_begin, runs, id_scratch);
-        copy_runs(&mut self.step_end, runs, id_scratch);
+        let mut ids = [
+            std::mem::take(&mut self.id),
+            std::mem::take(&mut self.step_begin),
+            std::mem::take(&mut self.step_end),
+        ];
+        let mut fields: [Option<&mut Vec<T>>; MAX_REAL_FIELDS] = std::array::from_fn(|_| None);
+        let mut count = 0;
+        self.for_each_real_field(|_, f| {
+            fields[count] = Some(f);
+            count += 1;
+        });
+        // The u64 fields go with the second half: it takes fewer real ones.
+        let id_weight = ids.len() * std::mem::size_of::<u64>() / std::mem::size_of::<T>();
+        let (first, rest) = fields[..count].split_at_mut(((count + id_weight) / 2).min(count));
+        crate::parallel::join(
+            || {
+                for f in first.iter_mut().flatten() {
+                    copy_runs(f, runs, scratch);
+                }
+            },
+            || {
+                for f in rest.iter_mut().flatten() {
+                    copy_runs(f, runs, second);
+                }
+                for f in &mut ids {
+                    copy_runs(f, runs, id_scratch);
+                }
+            },
+        );
+        [self.id, self.step_begin, self.step_end] = ids;
     }
 
     /// Checks the primary state: finite positions and velocities, positive
@@ -368,6 +397,10 @@ pub struct Run {
 
 /// Runs are copied run by run below one per this many particles.
 const FEW_RUNS: usize = 16;
+
+/// The most real fields a particle has ([`Particles::for_each_real_field`]:
+/// four of D components and fifteen scalars).
+const MAX_REAL_FIELDS: usize = 4 * 3 + 15;
 
 /// The runs of `order`, in destination order, into `runs`. After a sort
 /// that moved few particles the runs are long: past each entry, whole
@@ -531,7 +564,12 @@ mod tests {
             assert_eq!(total as usize, n);
             let (mut a, mut b) = (base.clone(), base.clone());
             a.permute_with(&order, &mut Vec::new(), &mut Vec::new());
-            b.permute_runs(&order, &runs, &mut Vec::new(), &mut Vec::new());
+            b.permute_runs(
+                &order,
+                &runs,
+                [&mut Vec::new(), &mut Vec::new()],
+                &mut Vec::new(),
+            );
             assert_eq!(a, b);
             // And the runs path itself, whatever their number.
             let mut c = base.clone();
