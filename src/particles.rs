@@ -526,13 +526,27 @@ mod tests {
     /// the element-by-element gather gives, every field and the ids.
     #[test]
     fn permuting_by_runs_is_the_gather() {
+        check::<f32, 1>();
+        check::<f32, 2>();
+        check::<f64, 3>();
+    }
+
+    /// [`permuting_by_runs_is_the_gather`] in one precision and dimension:
+    /// every field its own values, so a field copied with another's runs
+    /// or left out shows.
+    fn check<T: Real, const D: usize>() {
         let n = 4096;
-        let mut base = Particles::<f32, 2>::zeros(n);
+        let mut base = Particles::<T, D>::zeros(n);
+        let mut field = 0;
         base.for_each_real_field(|_, f| {
             for (i, x) in f.iter_mut().enumerate() {
-                *x = i as f32 * 0.5 + 1.0;
+                *x = T::from_f64(i as f64 * 0.5 + 1.0 + 1e4 * field as f64);
             }
+            field += 1;
         });
+        for (i, id) in base.id.iter_mut().enumerate() {
+            *id = 3 * i as u64 + 7;
+        }
         for (i, (b, e)) in base
             .step_begin
             .iter_mut()
