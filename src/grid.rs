@@ -1225,19 +1225,11 @@ mod tests {
         fn check<const D: usize>(periodic: bool) {
             let mut rng = crate::ic::SplitMix64(7 + D as u64);
             let n = 3000;
-            let mut p = Particles::<f32, D>::zeros(n);
-            for x in p.pos.iter_mut().flatten() {
-                *x = rng.uniform() as f32;
-            }
+            let (mut p, domain) = crate::ic::random_unit_box::<D>(n, &mut rng, periodic);
             let support = if D == 2 { 0.04 } else { 0.12 };
             for h in p.h.iter_mut() {
                 *h = support * (0.5 + rng.uniform() as f32);
             }
-            let domain = if periodic {
-                Domain::periodic([0.0; D], [1.0; D]).unwrap()
-            } else {
-                Domain::open()
-            };
             let mut grid = CellGrid::new(1);
             grid.plan(&domain, &p.pos, support).unwrap();
             let mut copied = 0;

@@ -66,6 +66,27 @@ impl SplitMix64 {
     }
 }
 
+/// (The unit tests' fixture.) `n` particles at uniform random places in
+/// the unit box from `rng`, all other fields zero, and that box, periodic
+/// or open.
+#[cfg(test)]
+pub(crate) fn random_unit_box<const D: usize>(
+    n: usize,
+    rng: &mut SplitMix64,
+    periodic: bool,
+) -> (Particles<f32, D>, Domain<f32, D>) {
+    let mut p = Particles::<f32, D>::zeros(n);
+    for x in p.pos.iter_mut().flatten() {
+        *x = rng.uniform() as f32;
+    }
+    let domain = if periodic {
+        Domain::periodic([0.0; D], [1.0; D]).expect("the unit box")
+    } else {
+        Domain::open()
+    };
+    (p, domain)
+}
+
 fn config_err(name: &'static str, value: impl ToString, reason: &str) -> Error {
     Error::InvalidConfig {
         name,

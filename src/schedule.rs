@@ -226,24 +226,13 @@ pub fn chunk_ids(costs: &[u64], before: u64, total: u64, chunks: u64, ids: &mut 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::domain::Domain;
     use crate::ic::SplitMix64;
-    use crate::particles::Particles;
 
     /// Chunks partition the cells and particles in order; every half-stencil
     /// neighbour of a chunk's cell is the chunk's own or in its halo; the
     /// incoming lists are exactly the halos, inverted, in chunk order.
     fn check<const D: usize>(n: usize, periodic: bool, support: f32, chunk: usize) {
-        let mut rng = SplitMix64(42);
-        let mut p = Particles::<f32, D>::zeros(n);
-        for x in p.pos.iter_mut().flatten() {
-            *x = rng.uniform() as f32;
-        }
-        let domain = if periodic {
-            Domain::periodic([0.0; D], [1.0; D]).unwrap()
-        } else {
-            Domain::open()
-        };
+        let (mut p, domain) = crate::ic::random_unit_box::<D>(n, &mut SplitMix64(42), periodic);
         let mut grid = CellGrid::new(1);
         grid.plan(&domain, &p.pos, support).unwrap();
         grid.sort_and_fill(&mut p, &mut Vec::new());
