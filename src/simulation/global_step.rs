@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::pool::{in_pool, Pool};
+use super::pool::{in_pool, with_worker_awake, Pool};
 use super::{Diagnostics, Simulation, MIN_LEN};
 use crate::config::{DensityMethod, TimeStepping};
 use crate::error::{Error, Result};
@@ -85,11 +85,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // The diagnostics too, inside the pool (its parallel sums then
         // hand no job to it from outside).
         let result = in_pool(here, || {
-            match how {
-                Advance::Global { dt } => self.advance(dt),
-                Advance::Bins { t_max } => self.advance_bins(t_max),
-            }?;
-            Ok(self.diagnostics_and_canary())
+            with_worker_awake(here, || {
+                match how {
+                    Advance::Global { dt } => self.advance(dt),
+                    Advance::Bins { t_max } => self.advance_bins(t_max),
+                }?;
+                Ok(self.diagnostics_and_canary())
+            })
         });
         self.pool = pool;
         if result.is_err() {

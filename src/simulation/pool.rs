@@ -81,6 +81,41 @@ fn run_in(pool: &Pool, job: &mut (dyn FnMut() + Send)) {
     }
 }
 
+/// Runs `f` (a step, inside the simulation's own pool) while the pool's
+/// second worker stays awake for it: a task that steals and runs the
+/// step's jobs until `f` returns, instead of rayon's idle worker, which
+/// goes to sleep within some 30 us without work and then has to be woken
+/// for the next parallel loop. A sub-step runs dozens of loops with short
+/// serial stretches between them, and on these VMs a wake-up costs tens
+/// of microseconds (README job, 2 threads, medians of 5 alternating runs:
+/// 2.39 s asleep, 2.23 s awake). Between polls the task yields the core,
+/// so a busy machine (more threads than cores) loses nothing to it. The
+/// same jobs run, only sooner: the results do not change.
+pub(super) fn with_worker_awake<R: Send>(pool: &Pool, f: impl FnOnce() -> R + Send) -> R {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    if !matches!(pool, Pool::Own(_)) || rayon::current_num_threads() < 2 {
+        return f();
+    }
+    let done = AtomicBool::new(false);
+    let mut out = None;
+    // The waiting task is the oldest job on this worker's deque, so the
+    // other worker takes it first, and then the step's jobs behind it.
+    crate::parallel::join(
+        || {
+            out = Some(f());
+            done.store(true, Ordering::Release);
+        },
+        || {
+            while !done.load(Ordering::Acquire) {
+                if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                    std::thread::yield_now();
+                }
+            }
+        },
+    );
+    out.expect("the step ran")
+}
+
 /// Whether the current thread is a worker of [`GLOBAL_STAND_IN`] (nested
 /// loops there run inline).
 fn inside_stand_in() -> bool {
@@ -110,6 +145,42 @@ pub(super) fn thread_pool(config: &Config) -> Result<Pool> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A step run with the second worker awake gets the same answer from
+    /// its parallel loops, nested or not, as without it, and returns:
+    /// the waiting task ends with the step (no deadlock when the step's
+    /// own worker takes the task back, as it does when nothing was
+    /// stolen), on a pool of two and of three.
+    #[test]
+    fn a_step_with_the_worker_awake_runs_its_loops() {
+        use rayon::prelude::*;
+        for threads in [2, 3] {
+            let pool = Pool::Own(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap(),
+            );
+            let sums = |n: u64| -> (u64, u64) {
+                let flat = (0..n).into_par_iter().map(|i| i * i).sum();
+                let nested = (0..n / 100)
+                    .into_par_iter()
+                    .map(|j| (0..100).into_par_iter().map(|i| j * 100 + i).sum::<u64>())
+                    .sum();
+                (flat, nested)
+            };
+            for n in [0, 1, 1000, 100_000] {
+                let plain = in_pool(&pool, || sums(n));
+                let awake = in_pool(&pool, || with_worker_awake(&pool, || sums(n)));
+                assert_eq!(awake, plain, "{n} terms on {threads} threads");
+                assert_eq!(plain.0, (0..n).map(|i| i * i).sum::<u64>());
+            }
+            // Nothing to steal: the step returns all the same.
+            assert_eq!(in_pool(&pool, || with_worker_awake(&pool, || 7)), 7);
+        }
+        // Outside an own pool the step just runs.
+        assert_eq!(with_worker_awake(&Pool::Caller, || 3), 3);
+    }
 
     /// A thread that stepped a `threads = 1` simulation (and so became the
     /// worker of its one-thread pool) still runs a `threads = 0` one with
