@@ -920,8 +920,9 @@ fn each_piece<T: Send, S: Send>(
     );
 }
 
-/// Gather list entries per piece at least (a piece pays for a task).
-const GATHER_MIN_PIECE: usize = 64;
+/// Gather list entries per piece at least (a piece pays for a task: a
+/// steal by the awake second worker, see `simulation::pool`).
+const GATHER_MIN_PIECE: usize = 16;
 
 /// One cell of a chunk as the symmetric pass visits it.
 #[derive(Debug, Clone, Copy)]

@@ -220,7 +220,7 @@ pub fn wake_neighbours<T: Real, const D: usize>(
 
 /// The least number of listed particles per parallel piece of the
 /// limiter's walks.
-const LIMIT_MIN_LEN: usize = 256;
+const LIMIT_MIN_LEN: usize = 64;
 
 /// The (shortest, longest) spans [`limit`] reads: per cell (`cell`,
 /// indexed by cell) and per occupied cell's neighbourhood, itself and
