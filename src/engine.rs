@@ -895,17 +895,51 @@ fn slots<T>(out: &mut [Vec<T>]) -> [&mut [T]; MAX_SLOTS] {
 
 /// Runs `f(list, buf, scratch)` on `scratch.len()` near-equal pieces of
 /// `list`, with the matching `len`-wide pieces of `buf`, in parallel by
-/// halves; each piece has its own scratch entry.
-fn each_piece<T: Send, S: Send>(
+/// halves; each piece has its own scratch entry. Then each piece copies
+/// its results into `out` at its entries' indices, in the same task when
+/// the list ascends (the pieces then own disjoint index ranges of `out`,
+/// split off safely), else all of them after the pieces.
+fn each_piece<T: Send + Copy, S: Send>(
     list: &[u32],
     buf: &mut [T],
     len: usize,
+    out: &mut [Vec<T>],
     scratch: &mut [S],
     f: &(impl Fn(&[u32], &mut [T], &mut S) + Sync),
 ) {
+    if list.windows(2).all(|w| w[0] < w[1]) {
+        let own = slots(out);
+        pieces_into(list, 0, buf, own, len, scratch, f);
+    } else {
+        pieces_into(list, 0, buf, Default::default(), 0, scratch, f);
+        for (j, &a) in list.iter().enumerate() {
+            for (k, o) in out.iter_mut().enumerate().take(len) {
+                o[a as usize] = buf[j * len + k];
+            }
+        }
+    }
+}
+
+/// `each_piece`'s halving: `own` are the first `copy` output slots from
+/// index `base` on (none to copy when `copy` is 0).
+fn pieces_into<T: Send + Copy, S: Send>(
+    list: &[u32],
+    base: usize,
+    buf: &mut [T],
+    mut own: [&mut [T]; MAX_SLOTS],
+    copy: usize,
+    scratch: &mut [S],
+    f: &(impl Fn(&[u32], &mut [T], &mut S) + Sync),
+) {
+    let len = buf.len() / list.len().max(1);
     if scratch.len() <= 1 {
         if let Some(s) = scratch.first_mut() {
             f(list, buf, s);
+            for (j, &a) in list.iter().enumerate() {
+                for (k, o) in own.iter_mut().enumerate().take(copy) {
+                    o[a as usize - base] = buf[j * len + k];
+                }
+            }
         }
         return;
     }
@@ -914,9 +948,15 @@ fn each_piece<T: Send, S: Send>(
     let (l0, l1) = list.split_at(cut);
     let (b0, b1) = buf.split_at_mut(cut * len);
     let (s0, s1) = scratch.split_at_mut(mid);
+    // The right half's indices start at its first entry's (ascending).
+    let at = l1.first().map_or(base, |&a| a as usize);
+    let mut right: [&mut [T]; MAX_SLOTS] = Default::default();
+    for (l, r) in own.iter_mut().zip(right.iter_mut()).take(copy) {
+        (*l, *r) = std::mem::take(l).split_at_mut(at - base);
+    }
     crate::parallel::join(
-        || each_piece(l0, b0, len, s0, f),
-        || each_piece(l1, b1, len, s1, f),
+        || pieces_into(l0, base, b0, own, copy, s0, f),
+        || pieces_into(l1, at, b1, right, copy, s1, f),
     );
 }
 
@@ -1298,16 +1338,12 @@ impl<T: Real> Engine<T> {
             list,
             &mut self.gather_buf,
             len,
+            out,
             &mut self.segments[..pieces],
             &piece,
         );
         for c in &self.segments[..pieces] {
             self.lane_use.add(&c.count);
-        }
-        for (j, &a) in list.iter().enumerate() {
-            for (k, o) in out.iter_mut().enumerate().take(len) {
-                o[a as usize] = self.gather_buf[j * len + k];
-            }
         }
     }
 }

@@ -82,6 +82,31 @@ fn passes_match<T: Real, V: Num<Scalar = T>, const D: usize>(sim: &Simulation<T,
         );
     }
 
+    // The same list out of order (each half reversed, then the halves
+    // swapped): each entry's sum is its own, written at its own index.
+    let half = list.len() / 2;
+    let shuffled: Vec<u32> = list[half..]
+        .iter()
+        .rev()
+        .chain(list[..half].iter().rev())
+        .copied()
+        .collect();
+    let mut again = vec![Vec::new(); 3];
+    eng.gather::<V, D, _>(grid, geo, &dens, &shuffled, &mut again);
+    for k in 0..3 {
+        let bits = |v: &[T]| {
+            pick(v)
+                .iter()
+                .map(|x| x.to_f64().to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            bits(&again[k]),
+            bits(&got[k]),
+            "{what}: gather out of order, slot {k}"
+        );
+    }
+
     let force = Force::of(p, T::from_f64(1.0), T::from_f64(2.0));
     let (mut want, mut got) = (vec![Vec::new(); D + 3], vec![Vec::new(); D + 3]);
     engine::symmetric_scalar(grid, geo, &force, &mut want);
