@@ -102,8 +102,16 @@ pub(super) fn with_worker_awake<R: Send>(pool: &Pool, f: impl FnOnce() -> R + Se
     // other worker takes it first, and then the step's jobs behind it.
     crate::parallel::join(
         || {
+            // Set when the step ends, also by a panic (the join waits for
+            // the waiting task before it passes the panic on).
+            struct Ended<'a>(&'a AtomicBool);
+            impl Drop for Ended<'_> {
+                fn drop(&mut self) {
+                    self.0.store(true, Ordering::Release);
+                }
+            }
+            let _ended = Ended(&done);
             out = Some(f());
-            done.store(true, Ordering::Release);
         },
         || {
             while !done.load(Ordering::Acquire) {
@@ -180,6 +188,25 @@ mod tests {
         }
         // Outside an own pool the step just runs.
         assert_eq!(with_worker_awake(&Pool::Caller, || 3), 3);
+    }
+
+    /// A step that panics with the worker awake passes the panic on (the
+    /// waiting task ends with it: no hang), and the pool runs steps after.
+    #[test]
+    fn a_panicking_step_ends_the_wait() {
+        let pool = Pool::Own(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .unwrap(),
+        );
+        let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            in_pool(&pool, || {
+                with_worker_awake(&pool, || -> u32 { panic!("a failed step") })
+            })
+        }));
+        assert!(caught.is_err());
+        assert_eq!(in_pool(&pool, || with_worker_awake(&pool, || 5)), 5);
     }
 
     /// A thread that stepped a `threads = 1` simulation (and so became the
