@@ -1289,8 +1289,11 @@ impl<T: Real> Engine<T> {
         for o in out.iter_mut() {
             o.resize(geo.h.len(), zero);
         }
-        self.gather_buf.clear();
-        self.gather_buf.resize(list.len() * len, zero);
+        // Every entry is written by the pieces: grown, not cleared.
+        let need = list.len() * len;
+        if self.gather_buf.len() < need {
+            self.gather_buf.resize(need, zero);
+        }
         // A few pieces per thread (each particle's sum is its own, so the
         // split does not change the result).
         let pieces = list
@@ -1336,7 +1339,7 @@ impl<T: Real> Engine<T> {
         };
         each_piece(
             list,
-            &mut self.gather_buf,
+            &mut self.gather_buf[..need],
             len,
             out,
             &mut self.segments[..pieces],

@@ -1025,10 +1025,21 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     }
 
     fn fill_occupied(&mut self, total: usize) {
-        self.cell_start.clear();
-        self.cell_start.resize(total, 0);
-        self.cell_end.clear();
-        self.cell_end.resize(total, 0);
+        if self.cell_start.len() == total && self.cell_end.len() == total {
+            // The same cells (a plan clears the ranges): only the cells
+            // occupied before hold a range, cleared one by one instead of
+            // the whole grid (a sub-step's sort after a few particles
+            // changed cell).
+            for &c in &self.occupied_before {
+                self.cell_start[c as usize] = 0;
+                self.cell_end[c as usize] = 0;
+            }
+        } else {
+            self.cell_start.clear();
+            self.cell_start.resize(total, 0);
+            self.cell_end.clear();
+            self.cell_end.resize(total, 0);
+        }
         self.occupied.clear();
         let mut i = 0;
         let n = self.cell_of.len();
