@@ -88,7 +88,7 @@ fn run_in(pool: &Pool, job: &mut (dyn FnMut() + Send)) {
 /// for the next parallel loop. A sub-step runs dozens of loops with short
 /// serial stretches between them, and on these VMs a wake-up costs tens
 /// of microseconds (README job, 2 threads, medians of 5 alternating runs:
-/// 2.39 s asleep, 2.23 s awake). Between polls the task yields the core,
+/// 1.59 s asleep, 1.38 s awake). Between polls the task yields the core,
 /// so a busy machine (more threads than cores) loses nothing to it. The
 /// same jobs run, only sooner: the results do not change.
 pub(super) fn with_worker_awake<R: Send>(pool: &Pool, f: impl FnOnce() -> R + Send) -> R {
