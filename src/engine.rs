@@ -908,38 +908,30 @@ fn each_piece<T: Send + Copy, S: Send>(
     f: &(impl Fn(&[u32], &mut [T], &mut S) + Sync),
 ) {
     if list.windows(2).all(|w| w[0] < w[1]) {
-        let own = slots(out);
-        pieces_into(list, 0, buf, own, len, scratch, f);
+        pieces_into(list, 0, buf, len, slots(out), len, scratch, f);
     } else {
-        pieces_into(list, 0, buf, Default::default(), 0, scratch, f);
-        for (j, &a) in list.iter().enumerate() {
-            for (k, o) in out.iter_mut().enumerate().take(len) {
-                o[a as usize] = buf[j * len + k];
-            }
-        }
+        pieces_into(list, 0, buf, len, Default::default(), 0, scratch, f);
+        copy_out(list, 0, buf, len, &mut slots(out), len);
     }
 }
 
 /// `each_piece`'s halving: `own` are the first `copy` output slots from
 /// index `base` on (none to copy when `copy` is 0).
+#[allow(clippy::too_many_arguments)]
 fn pieces_into<T: Send + Copy, S: Send>(
     list: &[u32],
     base: usize,
     buf: &mut [T],
+    len: usize,
     mut own: [&mut [T]; MAX_SLOTS],
     copy: usize,
     scratch: &mut [S],
     f: &(impl Fn(&[u32], &mut [T], &mut S) + Sync),
 ) {
-    let len = buf.len() / list.len().max(1);
     if scratch.len() <= 1 {
         if let Some(s) = scratch.first_mut() {
             f(list, buf, s);
-            for (j, &a) in list.iter().enumerate() {
-                for (k, o) in own.iter_mut().enumerate().take(copy) {
-                    o[a as usize - base] = buf[j * len + k];
-                }
-            }
+            copy_out(list, base, buf, len, &mut own, copy);
         }
         return;
     }
@@ -955,9 +947,26 @@ fn pieces_into<T: Send + Copy, S: Send>(
         (*l, *r) = std::mem::take(l).split_at_mut(at - base);
     }
     crate::parallel::join(
-        || pieces_into(l0, base, b0, own, copy, s0, f),
-        || pieces_into(l1, at, b1, right, copy, s1, f),
+        || pieces_into(l0, base, b0, len, own, copy, s0, f),
+        || pieces_into(l1, at, b1, len, right, copy, s1, f),
     );
+}
+
+/// The first `copy` slots of each entry's `len`-wide row of `buf` into
+/// `own` (slots that start at index `base`), at the entry's index.
+fn copy_out<T: Copy>(
+    list: &[u32],
+    base: usize,
+    buf: &[T],
+    len: usize,
+    own: &mut [&mut [T]; MAX_SLOTS],
+    copy: usize,
+) {
+    for (&a, row) in list.iter().zip(buf.chunks(len.max(1))) {
+        for (o, &x) in own.iter_mut().zip(row).take(copy) {
+            o[a as usize - base] = x;
+        }
+    }
 }
 
 /// Gather list entries per piece at least (a piece pays for a task: a
