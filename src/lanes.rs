@@ -8,7 +8,7 @@
 //! A mask is a lane vector with all bits set or clear, as `wide` returns it.
 
 use crate::real::Num;
-use wide::{f32x16, f32x8, f64x4, f64x8};
+use wide::{f32x16, f32x4, f32x8, f64x2, f64x4, f64x8};
 
 /// The lane type of f32 on this build target.
 #[cfg(target_feature = "avx512f")]
@@ -89,9 +89,7 @@ macro_rules! lanes_num {
             }
             #[inline(always)]
             fn reduce_max(self) -> $t {
-                self.to_array()
-                    .into_iter()
-                    .fold(<$t>::NEG_INFINITY, <$t>::max)
+                HalvesMax::halves_max(self)
             }
             #[inline(always)]
             fn lane_range(lo: usize, hi: usize) -> $v {
@@ -117,6 +115,52 @@ macro_rules! lanes_num {
         }
     };
 }
+
+/// The maximum of the lanes by halves: a vector max of the two halves per
+/// level, not a chain of scalar ones (the j-blocks' boxes take five per
+/// block). NaN lanes are dropped, as by `max`.
+trait HalvesMax {
+    type Scalar;
+    fn halves_max(self) -> Self::Scalar;
+}
+
+macro_rules! halves_max {
+    ($v:ident, $t:ty, $half:ident, $n:literal) => {
+        impl HalvesMax for $v {
+            type Scalar = $t;
+            #[inline(always)]
+            fn halves_max(self) -> $t {
+                let a = self.to_array();
+                let lo: [$t; $n / 2] = a[..$n / 2].try_into().unwrap();
+                let hi: [$t; $n / 2] = a[$n / 2..].try_into().unwrap();
+                $half::new(lo).max($half::new(hi)).halves_max()
+            }
+        }
+    };
+}
+
+impl HalvesMax for f32x4 {
+    type Scalar = f32;
+    #[inline(always)]
+    fn halves_max(self) -> f32 {
+        let a = self.to_array();
+        a[0].max(a[2]).max(a[1].max(a[3]))
+    }
+}
+
+impl HalvesMax for f64x2 {
+    type Scalar = f64;
+    #[inline(always)]
+    fn halves_max(self) -> f64 {
+        let a = self.to_array();
+        a[0].max(a[1])
+    }
+}
+
+halves_max!(f32x8, f32, f32x4, 8);
+halves_max!(f32x16, f32, f32x8, 16);
+halves_max!(f64x4, f64, f64x2, 4);
+halves_max!(f64x8, f64, f64x4, 8);
 
 /// How each lane type computes 1/sqrt(x).
 trait FastRsqrt {
@@ -237,6 +281,41 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `reduce_max` finds the largest lane wherever it is, drops NaN
+    /// lanes as `max` does, and gives -inf only for all -inf.
+    fn reduce_max_is_the_largest_lane<V: Num>()
+    where
+        V::Scalar: crate::real::Real,
+    {
+        use crate::real::Real;
+        let n = V::LANES;
+        let of = |f: &dyn Fn(usize) -> f64| -> V {
+            let x: Vec<V::Scalar> = (0..n).map(|i| V::Scalar::from_f64(f(i))).collect();
+            V::load(&x, 0)
+        };
+        for at in 0..n {
+            let v = of(&|i| if i == at { 7.5 } else { -(i as f64) - 1.0 });
+            assert_eq!(v.reduce_max().to_f64(), 7.5, "largest at lane {at}");
+            let nan = of(&|i| if i == at { f64::NAN } else { i as f64 });
+            let want = if at == n - 1 {
+                n as f64 - 2.0
+            } else {
+                n as f64 - 1.0
+            };
+            assert_eq!(nan.reduce_max().to_f64(), want, "NaN at lane {at}");
+        }
+        let low = of(&|_| f64::NEG_INFINITY);
+        assert_eq!(low.reduce_max().to_f64(), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn reduce_max_finds_the_largest_lane() {
+        reduce_max_is_the_largest_lane::<f32x8>();
+        reduce_max_is_the_largest_lane::<f32x16>();
+        reduce_max_is_the_largest_lane::<f64x4>();
+        reduce_max_is_the_largest_lane::<f64x8>();
     }
 
     #[test]
