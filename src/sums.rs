@@ -75,7 +75,13 @@ pub const FLUSH: u32 = 64;
 
 const P47: f64 = (1u64 << 47) as f64;
 
-use wide::f64x4;
+/// The lanes the float path adds terms in: the widest f64 lanes of the
+/// build target (8 with AVX-512, else 4), so a pass over the particles
+/// takes half the instructions where the registers allow.
+pub type SumLanes = crate::lanes::F64Lanes;
+
+/// Terms per [`SumLanes`] value.
+pub const SUM_LANES: usize = <SumLanes as crate::real::Num>::LANES;
 
 /// A term in units, q, as its two integer parts at 2^47 and 1 (see
 /// [`FixedSum`]), for one value or four lanes (`splat` a constant,
@@ -104,14 +110,14 @@ impl FixedSum {
         }
     }
 
-    /// Adds the four terms of `x`, as four [`FixedSum::add`]s: in lanes
+    /// Adds the terms of `x`, as one [`FixedSum::add`] each: in lanes
     /// when every term takes the float path.
     #[inline(always)]
-    pub fn add_lanes(&mut self, x: f64x4) {
+    pub fn add_lanes(&mut self, x: SumLanes) {
         match self.scale {
             Some(scale) if x.is_finite().all() => {
                 self.lanes.add(x, scale);
-                self.pending += 4;
+                self.pending += SUM_LANES as u32;
                 if self.pending >= FLUSH {
                     self.flush();
                 }
@@ -190,26 +196,26 @@ impl FixedSum {
     }
 }
 
-/// The parts of up to [`FLUSH`] terms, four at a time, kept in two
+/// The parts of up to [`FLUSH`] terms, [`SUM_LANES`] at a time, kept in two
 /// registers: a loop that fills one per slot and hands it to
 /// [`FixedSum::absorb`] keeps its sums out of memory and takes no branch
 /// per term.
 #[derive(Debug, Clone, Copy)]
 pub struct LaneParts {
-    parts: [f64x4; 2],
+    parts: [SumLanes; 2],
 }
 
 impl LaneParts {
     /// No terms.
     pub const ZERO: LaneParts = LaneParts {
-        parts: [f64x4::ZERO; 2],
+        parts: [SumLanes::ZERO; 2],
     };
 
-    /// Adds the four terms of `x`, scaled by `scale` (the sum's
+    /// Adds the terms of `x`, scaled by `scale` (the sum's
     /// [`FixedSum::scale`]).
     #[inline(always)]
-    pub fn add(&mut self, x: f64x4, scale: f64) {
-        let parts = split(x * f64x4::splat(scale), f64x4::splat, f64x4::trunc);
+    pub fn add(&mut self, x: SumLanes, scale: f64) {
+        let parts = split(x * SumLanes::splat(scale), SumLanes::splat, SumLanes::trunc);
         for (l, p) in self.parts.iter_mut().zip(parts) {
             *l += p;
         }
@@ -218,8 +224,8 @@ impl LaneParts {
     /// Zero in every lane while the parts are finite, NaN where one is not
     /// (a term that was not finite, or too large for the unit, makes it so).
     #[inline(always)]
-    pub fn zeroed(&self) -> f64x4 {
-        let z = f64x4::splat(0.0);
+    pub fn zeroed(&self) -> SumLanes {
+        let z = SumLanes::splat(0.0);
         self.parts[0] * z + self.parts[1] * z
     }
 }
@@ -239,7 +245,6 @@ fn pow2(k: i32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use wide::f64x4;
 
     #[test]
     fn the_sum_does_not_depend_on_the_order_and_is_close_to_exact() {
@@ -298,10 +303,10 @@ mod tests {
                 let mut want = to_fixed(max / 7.0, e);
                 for _ in 0..5 {
                     let mut parts = LaneParts::ZERO;
-                    for _ in 0..FLUSH / 4 {
-                        let ts: [f64; 4] = std::array::from_fn(|_| term(max, spread));
+                    for _ in 0..FLUSH as usize / SUM_LANES {
+                        let ts: [f64; SUM_LANES] = std::array::from_fn(|_| term(max, spread));
                         want += ts.iter().map(|&t| to_fixed(t, e)).sum::<i128>();
-                        parts.add(f64x4::from(ts), scale);
+                        parts.add(SumLanes::new(ts), scale);
                     }
                     sum.absorb(parts);
                 }
@@ -334,10 +339,15 @@ mod tests {
                 for j in 0..count {
                     let t = term(max, spread);
                     want += to_fixed(t, e);
-                    // Every fourth term with three others in lanes.
+                    // Every fourth term with others in lanes.
                     if j % 4 == 0 {
-                        let ts = [t, -t / 3.0, t * 0.75, -t];
-                        all.add_lanes(f64x4::from(ts));
+                        let ts: [f64; SUM_LANES] = std::array::from_fn(|k| match k % 4 {
+                            0 => t / (1.0 + k as f64),
+                            1 => -t / 3.0,
+                            2 => t * 0.75,
+                            _ => -t,
+                        });
+                        all.add_lanes(SumLanes::new(ts));
                         want += ts[1..].iter().map(|&x| to_fixed(x, e)).sum::<i128>();
                     } else {
                         all.add(t);

@@ -9,12 +9,11 @@ use super::pool::in_pool;
 use super::{Diagnostics, Simulation, MIN_LEN};
 use crate::error::{Error, Result};
 use crate::real::Real;
-use crate::sums::{FixedSum, LaneParts, FLUSH};
+use crate::sums::{FixedSum, LaneParts, SumLanes, FLUSH, SUM_LANES};
 use std::sync::atomic::Ordering;
-use wide::f64x4;
 
 /// Sums the terms of the particles `from..end` into `sums` (`terms(i)`
-/// gives those of i..i + 4, per slot; slots from `used` on are zero and
+/// gives those of i..i + SUM_LANES, per slot; slots from `used` on are zero and
 /// skipped), `FLUSH` particles at a time with their parts in registers
 /// ([`LaneParts`]), when every slot's unit has the float path. Returns
 /// where it stopped (the rest, fewer than `FLUSH` or all without the float
@@ -27,7 +26,7 @@ fn sum_chunks<const S: usize>(
     used: usize,
     from: usize,
     end: usize,
-    mut terms: impl FnMut(usize) -> [f64x4; S],
+    mut terms: impl FnMut(usize) -> [SumLanes; S],
 ) -> (usize, bool) {
     const CHUNK: usize = FLUSH as usize;
     let mut scale = [0.0; S];
@@ -38,10 +37,10 @@ fn sum_chunks<const S: usize>(
         }
     }
     let mut i = from;
-    let mut finite = f64x4::splat(0.0);
+    let mut finite = SumLanes::splat(0.0);
     while i + CHUNK <= end {
         let mut parts = [LaneParts::ZERO; S];
-        for j in (i..i + CHUNK).step_by(4) {
+        for j in (i..i + CHUNK).step_by(SUM_LANES) {
             let t = terms(j);
             for k in 0..used {
                 parts[k].add(t[k], scale[k]);
@@ -95,31 +94,32 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             t[3 + D] = m * u[i].to_f64();
             t
         };
-        // Four values of a field from i, as f64 (one bounds check, so the
-        // four conversions are one vector instruction).
+        // SUM_LANES values of a field from i, as f64 (one bounds check, so
+        // the conversions are one vector instruction).
         let get = |f: &[T], i: usize| {
-            let four: &[T; 4] = f[i..i + 4].try_into().expect("four values");
-            f64x4::from(four.map(T::to_f64))
+            let some: &[T; SUM_LANES] = f[i..i + SUM_LANES].try_into().expect("a lane's worth");
+            SumLanes::new(some.map(T::to_f64))
         };
-        // The same terms for particles i..i + 4 (each lane as `terms`).
-        let terms4 = |i: usize| -> [f64x4; SLOTS] {
+        // The same terms for particles i..i + SUM_LANES (each lane as
+        // `terms`).
+        let terms_lanes = |i: usize| -> [SumLanes; SLOTS] {
             let get = |f: &[T]| get(f, i);
-            let mut t = [f64x4::splat(0.0); SLOTS];
+            let mut t = [SumLanes::splat(0.0); SLOTS];
             let m = get(&p.mass);
             t[0] = m;
-            let mut v2 = f64x4::splat(0.0);
+            let mut v2 = SumLanes::splat(0.0);
             for k in 0..D {
                 let v = get(&vel[k]);
                 t[1 + k] = m * v;
                 v2 += v * v;
             }
             t[1 + D] = m * v2.sqrt();
-            t[2 + D] = f64x4::splat(0.5) * m * v2;
+            t[2 + D] = SumLanes::splat(0.5) * m * v2;
             t[3 + D] = m * get(u);
             t
         };
         let n = p.len();
-        // Pieces of MIN_LEN particles, each a sequential loop (four at a
+        // Pieces of MIN_LEN particles, each a sequential loop (SUM_LANES at a
         // time) whose accumulators stay in registers.
         let pieces = n.div_ceil(MIN_LEN);
         let piece = |j: usize| j * MIN_LEN..((j + 1) * MIN_LEN).min(n);
@@ -144,23 +144,23 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         type Piece = (f64, [f64; SLOTS], [FixedSum; SLOTS]);
         let first = |j: usize| -> Piece {
             let r = piece(j);
-            let mut canary = f64x4::splat(0.0);
-            let mut most = [f64x4::splat(0.0); SLOTS];
+            let mut canary = SumLanes::splat(0.0);
+            let mut most = [SumLanes::splat(0.0); SLOTS];
             // Per slot the sum of every term times zero: zero while the
             // terms are finite, NaN from the first that is not. (Plain
             // arithmetic: a mask kept with `&=`, or a NaN-aware max, is
             // compiled into masked stores, which cost AMD cores many
             // cycles each.) Where the chunks' parts were all finite, so
             // were their terms, and only the rest is summed here.
-            let mut zero = [f64x4::splat(0.0); SLOTS];
+            let mut zero = [SumLanes::splat(0.0); SLOTS];
             let mut sums = empty_in(hint);
-            // The canary and maxima of particles i..i + 4, and their terms.
-            let mut observe = |i: usize| -> [f64x4; SLOTS] {
+            // The canary and maxima of particles i..i + SUM_LANES, and their terms.
+            let mut observe = |i: usize| -> [SumLanes; SLOTS] {
                 canary += get(&p.h, i) + get(&p.rho, i);
                 for k in 0..D {
                     canary += get(&p.pos[k], i);
                 }
-                let t = terms4(i);
+                let t = terms_lanes(i);
                 for k in 0..used {
                     // Where a term is NaN the maximum may miss it: `zero`
                     // does not.
@@ -169,25 +169,25 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 t
             };
             let (mut i, suspect) = sum_chunks(&mut sums, used, r.start, r.end, &mut observe);
-            let count_zero = |zero: &mut [f64x4; SLOTS], t: &[f64x4; SLOTS]| {
+            let count_zero = |zero: &mut [SumLanes; SLOTS], t: &[SumLanes; SLOTS]| {
                 for k in 0..used {
-                    zero[k] += t[k] * f64x4::splat(0.0);
+                    zero[k] += t[k] * SumLanes::splat(0.0);
                 }
             };
             if suspect {
                 // A term that is not finite, or one too large for the
                 // units tried (whose sums are then not used): which slots.
-                for j in (r.start..i).step_by(4) {
-                    count_zero(&mut zero, &terms4(j));
+                for j in (r.start..i).step_by(SUM_LANES) {
+                    count_zero(&mut zero, &terms_lanes(j));
                 }
             }
-            while i + 4 <= r.end {
+            while i + SUM_LANES <= r.end {
                 let t = observe(i);
                 count_zero(&mut zero, &t);
                 for (s, t) in sums.iter_mut().zip(t).take(used) {
                     s.add_lanes(t);
                 }
-                i += 4;
+                i += SUM_LANES;
             }
             let mut c = canary.reduce_add();
             let mut m: [f64; SLOTS] = std::array::from_fn(|k| {
@@ -262,12 +262,12 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     .map(|j| {
                         let r = piece(j);
                         let mut s = empty;
-                        let (mut i, _) = sum_chunks(&mut s, used, r.start, r.end, terms4);
-                        while i + 4 <= r.end {
-                            for (s, t) in s.iter_mut().zip(terms4(i)) {
+                        let (mut i, _) = sum_chunks(&mut s, used, r.start, r.end, terms_lanes);
+                        while i + SUM_LANES <= r.end {
+                            for (s, t) in s.iter_mut().zip(terms_lanes(i)) {
                                 s.add_lanes(t);
                             }
-                            i += 4;
+                            i += SUM_LANES;
                         }
                         for i in i..r.end {
                             for (s, t) in s.iter_mut().zip(terms(i)) {
