@@ -333,7 +333,6 @@ fn each_neighbour<T: Real, const D: usize>(
 /// h ~ rho^(-1/d), so that a particle between its steps shows its
 /// neighbours its density now (and a particle whose step ends starts the
 /// h iteration close to its root).
-#[allow(clippy::too_many_arguments)]
 pub fn drift<T: Real, const D: usize>(
     block: &Block,
     from: u64,
@@ -342,7 +341,6 @@ pub fn drift<T: Real, const D: usize>(
     p: &mut Particles<T, D>,
     since_mid: &mut Vec<T>,
 ) {
-    const MIN_LEN: usize = 4096;
     let Particles {
         pos,
         vel,
@@ -351,72 +349,183 @@ pub fn drift<T: Real, const D: usize>(
         u,
         du_dt,
         u_pred,
-        step_begin: begin,
-        step_end: end,
+        step_begin,
+        step_end,
         rho,
         h,
         drho_dt,
         ..
     } = p;
-    let tick = block.tick_len();
-    let dt = T::from_f64((to - from) as f64 * tick);
+    since_mid.resize(step_begin.len(), T::from_f64(1.0));
+    let mut pos_k: [&mut [T]; 3] = Default::default();
+    let mut vp_k: [&mut [T]; 3] = Default::default();
+    let mut v_k: [&[T]; 3] = Default::default();
+    let mut a_k: [&[T]; 3] = Default::default();
+    for (k, (x, vp)) in pos.iter_mut().zip(vel_pred.iter_mut()).enumerate() {
+        (pos_k[k], vp_k[k]) = (&mut x[..], &mut vp[..]);
+        (v_k[k], a_k[k]) = (&vel[k][..], &acc[k][..]);
+    }
+    let fields = DriftFields {
+        since_mid,
+        rho,
+        h,
+        u_pred,
+        pos: pos_k,
+        vel_pred: vp_k,
+        u,
+        du_dt,
+        drho_dt,
+        vel: v_k,
+        acc: a_k,
+        begin: step_begin,
+        end: step_end,
+    };
+    let how = DriftBy {
+        to,
+        tick: block.tick_len(),
+        dt: T::from_f64((to - from) as f64 * block.tick_len()),
+        domain,
+    };
+    drift_pieces::<T, D>(fields, &how);
+}
+
+/// Particles per piece of the drift at least: a piece is a task, and one
+/// drifts in a few microseconds.
+const DRIFT_MIN_LEN: usize = 4096;
+
+/// What every piece of a drift needs besides its particles.
+struct DriftBy<'a, T: Real, const D: usize> {
+    to: u64,
+    tick: f64,
+    dt: T,
+    domain: &'a Domain<T, D>,
+}
+
+/// The fields a drift reads and writes, for a range of particles (the
+/// axes past `D` empty).
+struct DriftFields<'a, T> {
+    since_mid: &'a mut [T],
+    rho: &'a mut [T],
+    h: &'a mut [T],
+    u_pred: &'a mut [T],
+    pos: [&'a mut [T]; 3],
+    vel_pred: [&'a mut [T]; 3],
+    u: &'a [T],
+    du_dt: &'a [T],
+    drho_dt: &'a [T],
+    vel: [&'a [T]; 3],
+    acc: [&'a [T]; 3],
+    begin: &'a [u64],
+    end: &'a [u64],
+}
+
+impl<'a, T> DriftFields<'a, T> {
+    fn len(&self) -> usize {
+        self.rho.len()
+    }
+
+    /// The first `at` particles and the rest.
+    fn split_at(self, at: usize) -> (Self, Self) {
+        fn cut<'s, T>(s: &'s mut [T], at: usize) -> (&'s mut [T], &'s mut [T]) {
+            s.split_at_mut(at.min(s.len()))
+        }
+        fn cut_ref<T>(s: &[T], at: usize) -> (&[T], &[T]) {
+            s.split_at(at.min(s.len()))
+        }
+        let (s0, s1) = cut(self.since_mid, at);
+        let (rho0, rho1) = cut(self.rho, at);
+        let (h0, h1) = cut(self.h, at);
+        let (up0, up1) = cut(self.u_pred, at);
+        let [p0, p1, p2] = self.pos;
+        let [(x0, x1), (y0, y1), (z0, z1)] = [cut(p0, at), cut(p1, at), cut(p2, at)];
+        let [q0, q1, q2] = self.vel_pred;
+        let [(a0, a1), (b0, b1), (c0, c1)] = [cut(q0, at), cut(q1, at), cut(q2, at)];
+        let (u0, u1) = cut_ref(self.u, at);
+        let (du0, du1) = cut_ref(self.du_dt, at);
+        let (dr0, dr1) = cut_ref(self.drho_dt, at);
+        let v = self.vel.map(|f| cut_ref(f, at));
+        let acc = self.acc.map(|f| cut_ref(f, at));
+        let (be0, be1) = cut_ref(self.begin, at);
+        let (en0, en1) = cut_ref(self.end, at);
+        (
+            DriftFields {
+                since_mid: s0,
+                rho: rho0,
+                h: h0,
+                u_pred: up0,
+                pos: [x0, y0, z0],
+                vel_pred: [a0, b0, c0],
+                u: u0,
+                du_dt: du0,
+                drho_dt: dr0,
+                vel: v.map(|f| f.0),
+                acc: acc.map(|f| f.0),
+                begin: be0,
+                end: en0,
+            },
+            DriftFields {
+                since_mid: s1,
+                rho: rho1,
+                h: h1,
+                u_pred: up1,
+                pos: [x1, y1, z1],
+                vel_pred: [a1, b1, c1],
+                u: u1,
+                du_dt: du1,
+                drho_dt: dr1,
+                vel: v.map(|f| f.1),
+                acc: acc.map(|f| f.1),
+                begin: be1,
+                end: en1,
+            },
+        )
+    }
+}
+
+/// The drift of `f`'s particles: halves in parallel down to pieces of
+/// `DRIFT_MIN_LEN`, each piece all its fields in one task (one fork for
+/// the whole drift, not one per field), each field a plain loop over its
+/// slice (which the compiler vectorises).
+fn drift_pieces<T: Real, const D: usize>(f: DriftFields<'_, T>, how: &DriftBy<'_, T, D>) {
+    let n = f.len();
+    if n >= 2 * DRIFT_MIN_LEN {
+        // Cut at a multiple of the piece length: the pieces are those of
+        // a loop over `DRIFT_MIN_LEN` chunks.
+        let at = (n / 2).div_ceil(DRIFT_MIN_LEN) * DRIFT_MIN_LEN;
+        let (left, right) = f.split_at(at);
+        crate::parallel::join(
+            || drift_pieces::<T, D>(left, how),
+            || drift_pieces::<T, D>(right, how),
+        );
+        return;
+    }
     let (one, half, fifth) = (T::from_f64(1.0), T::from_f64(0.5), T::from_f64(0.2));
     let d = T::from_f64(D as f64);
-    // In pieces of MIN_LEN, each a plain loop over slices (which the
-    // compiler vectorises; the operations per particle are the same).
+    let (to, tick, dt) = (how.to, how.tick, how.dt);
     // Time from the middle of each particle's step to `to`, once.
-    since_mid.resize(begin.len(), one);
-    (
-        since_mid.par_chunks_mut(MIN_LEN),
-        begin.par_chunks(MIN_LEN),
-        end.par_chunks(MIN_LEN),
-    )
-        .into_par_iter()
-        .for_each(|(s, b, e)| {
-            for ((s, &b), &e) in s.iter_mut().zip(b).zip(e) {
-                *s = T::from_f64((to as f64 - 0.5 * (b as f64 + e as f64)) * tick);
-            }
-        });
-    let since_mid = &since_mid[..];
-    (
-        (rho.par_chunks_mut(MIN_LEN), h.par_chunks_mut(MIN_LEN)),
-        (u_pred.par_chunks_mut(MIN_LEN), u.par_chunks(MIN_LEN)),
-        (du_dt.par_chunks(MIN_LEN), drho_dt.par_chunks(MIN_LEN)),
-        since_mid.par_chunks(MIN_LEN),
-    )
-        .into_par_iter()
-        .for_each(|((rho, h), (up, u), (du, drho), s)| {
-            for (rho, (h, &drho)) in rho.iter_mut().zip(h.iter_mut().zip(drho)) {
-                // Per dimension, clamped as the global step's first guess
-                // of h; exp to second order (w is small: the step is a
-                // Courant step).
-                let w = (dt * drho / (d * *rho)).max(-fifth).min(fifth);
-                *rho *= one + d * w * (one + half * d * w);
-                *h *= one - w * (one - half * w);
-            }
-            for (up, ((&u, &du), &s)) in up.iter_mut().zip(u.iter().zip(du).zip(s)) {
-                *up = u + du * s;
-            }
-        });
-    for k in 0..D {
-        (
-            (
-                pos[k].par_chunks_mut(MIN_LEN),
-                vel_pred[k].par_chunks_mut(MIN_LEN),
-            ),
-            (vel[k].par_chunks(MIN_LEN), acc[k].par_chunks(MIN_LEN)),
-            since_mid.par_chunks(MIN_LEN),
-        )
-            .into_par_iter()
-            .for_each(|((x, vp), (v, a), s)| {
-                for (x, &v) in x.iter_mut().zip(v) {
-                    *x += v * dt;
-                }
-                domain.wrap_slice(k, x);
-                for (vp, ((&v, &a), &s)) in vp.iter_mut().zip(v.iter().zip(a).zip(s)) {
-                    *vp = v + a * s;
-                }
-            });
+    for ((s, &b), &e) in f.since_mid.iter_mut().zip(f.begin).zip(f.end) {
+        *s = T::from_f64((to as f64 - 0.5 * (b as f64 + e as f64)) * tick);
+    }
+    let s = &*f.since_mid;
+    for (rho, (h, &drho)) in f.rho.iter_mut().zip(f.h.iter_mut().zip(f.drho_dt)) {
+        // Per dimension, clamped as the global step's first guess of h;
+        // exp to second order (w is small: the step is a Courant step).
+        let w = (dt * drho / (d * *rho)).max(-fifth).min(fifth);
+        *rho *= one + d * w * (one + half * d * w);
+        *h *= one - w * (one - half * w);
+    }
+    for (up, ((&u, &du), &s)) in f.u_pred.iter_mut().zip(f.u.iter().zip(f.du_dt).zip(s)) {
+        *up = u + du * s;
+    }
+    let (pos, vel_pred) = (f.pos, f.vel_pred);
+    for (k, (x, vp)) in pos.into_iter().zip(vel_pred).enumerate().take(D) {
+        for (x, &v) in x.iter_mut().zip(f.vel[k]) {
+            *x += v * dt;
+        }
+        how.domain.wrap_slice(k, x);
+        for (vp, ((&v, &a), &s)) in vp.iter_mut().zip(f.vel[k].iter().zip(f.acc[k]).zip(s)) {
+            *vp = v + a * s;
+        }
     }
 }
 
