@@ -426,7 +426,7 @@ impl<'a, T> DriftFields<'a, T> {
 
     /// The first `at` particles and the rest.
     fn split_at(self, at: usize) -> (Self, Self) {
-        fn cut<'s, T>(s: &'s mut [T], at: usize) -> (&'s mut [T], &'s mut [T]) {
+        fn cut<T>(s: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
             s.split_at_mut(at.min(s.len()))
         }
         fn cut_ref<T>(s: &[T], at: usize) -> (&[T], &[T]) {
