@@ -1041,19 +1041,38 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             self.cell_end.resize(total, 0);
         }
         self.occupied.clear();
-        let mut i = 0;
-        let n = self.cell_of.len();
-        while i < n {
-            let c = self.cell_of[i];
-            let mut j = i + 1;
-            while j < n && self.cell_of[j] == c {
-                j += 1;
-            }
-            self.cell_start[c as usize] = i as u32;
-            self.cell_end[c as usize] = j as u32;
-            self.occupied.push(c);
-            i = j;
+        let cells = &self.cell_of;
+        let n = cells.len();
+        if n == 0 {
+            return;
         }
+        // The first particle of every run of one cell, found 64 at a time
+        // as the bits of a word (a compare of neighbours that vectorises,
+        // not a branch per particle), then walked bit by bit.
+        let mut first = 0usize;
+        let mut cell = cells[0];
+        for w in 0..n.div_ceil(64) {
+            let lo = w * 64;
+            let hi = (lo + 64).min(n);
+            let from = lo.max(1);
+            let mut starts = cells[from..hi]
+                .iter()
+                .zip(&cells[from - 1..hi - 1])
+                .enumerate()
+                .fold(0u64, |m, (k, (a, b))| m | (((a != b) as u64) << k))
+                << (from - lo);
+            while starts != 0 {
+                let i = lo + starts.trailing_zeros() as usize;
+                starts &= starts - 1;
+                self.cell_start[cell as usize] = first as u32;
+                self.cell_end[cell as usize] = i as u32;
+                self.occupied.push(cell);
+                (first, cell) = (i, cells[i]);
+            }
+        }
+        self.cell_start[cell as usize] = first as u32;
+        self.cell_end[cell as usize] = n as u32;
+        self.occupied.push(cell);
     }
 
     /// The cells of the particles of `list` (particle indices), once per
