@@ -446,22 +446,34 @@ struct Group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> 
 }
 
 impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T, V, D, I> {
-    /// The group of the particles `members` (at least one, `GROUP` at most).
+    /// An empty group, its entries zero (made once per cell or gather
+    /// piece and refilled per group: the arrays are kilobytes, and most
+    /// gather groups use one or two entries).
     #[inline(always)]
-    fn of(inter: &I, geo: Geometry<'_, T, D>, members: impl Iterator<Item = usize>) -> Self {
+    fn empty(inter: &I) -> Self {
         let zero = V::splat(Default::default());
-        let mut members = members.peekable();
-        let first = *members.peek().expect("a group has a member");
-        let mut g = Group {
+        Group {
             len: 0,
-            p: [inter.load(|f: &[T]| V::splat(f[first])); GROUP],
+            p: [inter.load(|_: &[T]| zero); GROUP],
             x: [[zero; D]; GROUP],
             h: [zero; GROUP],
             acc: [<I::Acc<V> as Accum<V>>::zero(); GROUP],
             lo: [T::from_f64(f64::INFINITY); MAX_DIM],
             hi: [T::from_f64(f64::NEG_INFINITY); MAX_DIM],
             h_max: T::splat(Default::default()),
-        };
+        }
+    }
+
+    /// The group of the particles `members` (at least one, `GROUP` at
+    /// most): its first entries, their sums zero; the entries past them are
+    /// never read.
+    #[inline(always)]
+    fn fill(&mut self, inter: &I, geo: Geometry<'_, T, D>, members: impl Iterator<Item = usize>) {
+        let g = self;
+        g.len = 0;
+        g.lo = [T::from_f64(f64::INFINITY); MAX_DIM];
+        g.hi = [T::from_f64(f64::NEG_INFINITY); MAX_DIM];
+        g.h_max = T::splat(Default::default());
         for a in members {
             let i = g.len;
             g.p[i] = inter.load(|f: &[T]| V::splat(f[a]));
@@ -473,10 +485,10 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T,
             }
             g.h[i] = V::splat(geo.h[a]);
             g.h_max = g.h_max.max(geo.h[a]);
+            g.acc[i] = <I::Acc<V> as Accum<V>>::zero();
             g.len += 1;
         }
-        debug_assert!(g.len <= GROUP);
-        g
+        debug_assert!(g.len >= 1 && g.len <= GROUP);
     }
 
     /// Whether the boxes of the group and of `blk` lie beyond reach of each
@@ -593,10 +605,11 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     for t in targets {
         target_blocks::<T, V, D>(grid, geo, t, true, blocks);
     }
+    let mut group = Group::<T, V, D, I>::empty(inter);
     let mut g0 = run.start;
     while g0 < cell_end {
         let gn = (cell_end - g0).min(GROUP);
-        let mut group = Group::<T, V, D, I>::of(inter, geo, g0..g0 + gn);
+        group.fill(inter, geo, g0..g0 + gn);
         for (j, blk) in blocks.iter().enumerate() {
             let is_own_run = j < own_blocks;
             // Own run: only blocks holding some b >= the group's first a.
@@ -673,25 +686,26 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     }
 }
 
-/// Gather sums of a group of particles of one cell (at most `GROUP`, any
+/// Gather sums of the particles `members` of one cell (at most `GROUP`, any
 /// of its particles) on tiles over the j-blocks of its neighbour segments
 /// (see [`merge_targets`]), a's side only, written to `out` (a row of
 /// `Acc::LEN` per particle). Each a's sum runs over the same j-blocks in
 /// the same order whichever group it is in, so the result does not depend
-/// on how the list is cut.
+/// on how the list is cut. `group` is the piece's, refilled here.
 #[inline(never)]
 fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
     geo: Geometry<'_, T, D>,
     inter: &I,
     blocks: &[JBlock<T>],
-    group: &[u32],
+    members: &[u32],
+    group: &mut Group<T, V, D, I>,
     out: &mut [T],
     count: &mut LaneUse,
 ) {
     let len = <I::Acc<V> as Accum<V>>::LEN;
-    let gn = group.len();
+    let gn = members.len();
     debug_assert!(gn <= GROUP && out.len() == gn * len);
-    let mut group = Group::<T, V, D, I>::of(inter, geo, group.iter().map(|&a| a as usize));
+    group.fill(inter, geo, members.iter().map(|&a| a as usize));
     // (The blocks have no boxes: see `segment_blocks`.)
     for blk in blocks {
         let bl = BlockLanes::<V, D>::of(geo, blk);
@@ -1318,6 +1332,7 @@ impl<T: Real> Engine<T> {
         let piece = |list: &[u32], buf: &mut [T], scratch: &mut GatherScratch<T>| {
             let GatherScratch { blocks, count } = scratch;
             *count = LaneUse::default();
+            let mut group = Group::<T, V, D, I>::empty(inter);
             let mut cell = usize::MAX;
             let mut i = 0;
             while i < list.len() {
@@ -1340,6 +1355,7 @@ impl<T: Real> Engine<T> {
                     inter,
                     blocks,
                     &list[i..j],
+                    &mut group,
                     &mut buf[i * len..j * len],
                     count,
                 );
