@@ -306,7 +306,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     }
 
     /// Whether every position, velocity, h, rho and u is finite (in
-    /// parallel, per field and piece of 4096: a loop of bit tests without
+    /// parallel over pieces of MIN_LEN particles, each piece every field:
+    /// one fork, not one per field; per field a loop of bit tests without
     /// branches).
     fn all_finite(&self) -> bool {
         let p = &self.particles;
@@ -317,10 +318,14 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             fields[3 + 2 * k] = &p.pos[k];
             fields[4 + 2 * k] = &p.vel[k];
         }
+        let fields = &fields[..3 + 2 * D];
+        let n = p.len();
         in_pool(&self.pool, || {
-            fields[..3 + 2 * D].par_iter().all(|f| {
-                f.par_chunks(MIN_LEN)
-                    .all(|c| c.iter().fold(true, |ok, x| ok & x.is_finite()))
+            (0..n.div_ceil(MIN_LEN)).into_par_iter().all(|j| {
+                let r = j * MIN_LEN..((j + 1) * MIN_LEN).min(n);
+                fields.iter().fold(true, |ok, f| {
+                    ok & f[r.clone()].iter().fold(true, |ok, x| ok & x.is_finite())
+                })
             })
         })
     }
