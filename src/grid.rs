@@ -882,19 +882,24 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let mut keys = std::mem::take(&mut self.keys);
         keys.resize(n, 0);
         let (cells, table) = (&self.cell_of, &self.cell_key);
-        keys.par_chunks_mut(PIECE)
+        // The keys, whether they are in order and whether each fits in 32
+        // bits, in one pass (one fork): a piece compares its first key
+        // with the key of the cell before it.
+        let (ordered, narrow) = keys
+            .par_chunks_mut(PIECE)
             .zip(cells.par_chunks(PIECE))
-            .for_each(|(keys, cells)| {
-                for (key, &c) in keys.iter_mut().zip(cells) {
+            .enumerate()
+            .map(|(j, (keys, piece))| {
+                for (key, &c) in keys.iter_mut().zip(piece) {
                     *key = table[c as usize];
                 }
-            });
+                let after_last = j == 0 || table[cells[j * PIECE - 1] as usize] <= keys[0];
+                let ordered = keys.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]));
+                let narrow = keys.iter().fold(true, |ok, &k| ok & (k < 1 << 32));
+                (after_last & ordered, narrow)
+            })
+            .reduce(|| (true, true), |a, b| (a.0 & b.0, a.1 & b.1));
         self.keys = keys;
-        let keys = &self.keys;
-        let ordered = keys.par_chunks(PIECE).enumerate().all(|(j, c)| {
-            let after_last = j == 0 || keys[j * PIECE - 1] <= c[0];
-            after_last & c.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]))
-        });
         if ordered {
             // Already in order (a gas that did not move across cells).
             let moved = self.cell_of != self.sorted_cells || self.cell_start.is_empty();
@@ -905,8 +910,6 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             }
             return moved;
         }
-        let narrow =
-            (self.keys.par_chunks(PIECE)).all(|c| c.iter().fold(true, |ok, &k| ok & (k < 1 << 32)));
         if narrow {
             // Key and index in one u64: sorts the same as (key, index)
             // pairs, in half the memory and time. The packed values are
