@@ -424,61 +424,35 @@ impl<'a, T> DriftFields<'a, T> {
         self.rho.len()
     }
 
-    /// The first `at` particles and the rest.
-    fn split_at(self, at: usize) -> (Self, Self) {
-        fn cut<T>(s: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
-            s.split_at_mut(at.min(s.len()))
+    /// The first `at` particles, split off the front (`self` keeps the
+    /// rest).
+    fn split_off_front(&mut self, at: usize) -> Self {
+        fn front<'s, T>(s: &mut &'s mut [T], at: usize) -> &'s mut [T] {
+            let at = at.min(s.len());
+            let (a, b) = std::mem::take(s).split_at_mut(at);
+            *s = b;
+            a
         }
-        fn cut_ref<T>(s: &[T], at: usize) -> (&[T], &[T]) {
-            s.split_at(at.min(s.len()))
+        fn front_ref<'s, T>(s: &mut &'s [T], at: usize) -> &'s [T] {
+            let (a, b) = s.split_at(at.min(s.len()));
+            *s = b;
+            a
         }
-        let (s0, s1) = cut(self.since_mid, at);
-        let (rho0, rho1) = cut(self.rho, at);
-        let (h0, h1) = cut(self.h, at);
-        let (up0, up1) = cut(self.u_pred, at);
-        let [p0, p1, p2] = self.pos;
-        let [(x0, x1), (y0, y1), (z0, z1)] = [cut(p0, at), cut(p1, at), cut(p2, at)];
-        let [q0, q1, q2] = self.vel_pred;
-        let [(a0, a1), (b0, b1), (c0, c1)] = [cut(q0, at), cut(q1, at), cut(q2, at)];
-        let (u0, u1) = cut_ref(self.u, at);
-        let (du0, du1) = cut_ref(self.du_dt, at);
-        let (dr0, dr1) = cut_ref(self.drho_dt, at);
-        let v = self.vel.map(|f| cut_ref(f, at));
-        let acc = self.acc.map(|f| cut_ref(f, at));
-        let (be0, be1) = cut_ref(self.begin, at);
-        let (en0, en1) = cut_ref(self.end, at);
-        (
-            DriftFields {
-                since_mid: s0,
-                rho: rho0,
-                h: h0,
-                u_pred: up0,
-                pos: [x0, y0, z0],
-                vel_pred: [a0, b0, c0],
-                u: u0,
-                du_dt: du0,
-                drho_dt: dr0,
-                vel: v.map(|f| f.0),
-                acc: acc.map(|f| f.0),
-                begin: be0,
-                end: en0,
-            },
-            DriftFields {
-                since_mid: s1,
-                rho: rho1,
-                h: h1,
-                u_pred: up1,
-                pos: [x1, y1, z1],
-                vel_pred: [a1, b1, c1],
-                u: u1,
-                du_dt: du1,
-                drho_dt: dr1,
-                vel: v.map(|f| f.1),
-                acc: acc.map(|f| f.1),
-                begin: be1,
-                end: en1,
-            },
-        )
+        DriftFields {
+            since_mid: front(&mut self.since_mid, at),
+            rho: front(&mut self.rho, at),
+            h: front(&mut self.h, at),
+            u_pred: front(&mut self.u_pred, at),
+            pos: self.pos.each_mut().map(|f| front(f, at)),
+            vel_pred: self.vel_pred.each_mut().map(|f| front(f, at)),
+            u: front_ref(&mut self.u, at),
+            du_dt: front_ref(&mut self.du_dt, at),
+            drho_dt: front_ref(&mut self.drho_dt, at),
+            vel: self.vel.each_mut().map(|f| front_ref(f, at)),
+            acc: self.acc.each_mut().map(|f| front_ref(f, at)),
+            begin: front_ref(&mut self.begin, at),
+            end: front_ref(&mut self.end, at),
+        }
     }
 }
 
@@ -492,7 +466,8 @@ fn drift_pieces<T: Real, const D: usize>(f: DriftFields<'_, T>, how: &DriftBy<'_
         // Cut at a multiple of the piece length: the pieces are those of
         // a loop over `DRIFT_MIN_LEN` chunks.
         let at = (n / 2).div_ceil(DRIFT_MIN_LEN) * DRIFT_MIN_LEN;
-        let (left, right) = f.split_at(at);
+        let mut right = f;
+        let left = right.split_off_front(at);
         crate::parallel::join(
             || drift_pieces::<T, D>(left, how),
             || drift_pieces::<T, D>(right, how),
