@@ -73,7 +73,7 @@ pub struct CellGrid<T: Real, const D: usize> {
     pub cell_reach: Vec<T>,
     /// Per linear cell, the wanted reaches r (a margin times its largest
     /// h) with `lo2 <= r^2` and `r <= hi` for which `served_reach` gives
-    /// its reach again, at the margin `band_margin` (see `same_reach`);
+    /// its reach again, at the margin `band_margin` (see `serve`);
     /// an empty band where the reach followed r itself.
     reach_band: Vec<(f64, f64)>,
     band_margin: f64,
@@ -87,6 +87,8 @@ pub struct CellGrid<T: Real, const D: usize> {
     pub half_links: Vec<Link>,
     /// Per piece of cells, its half links while `link` makes them.
     link_pieces: Vec<Vec<Link>>,
+    /// Scratch of `reaches`: each occupied cell's served reach and band.
+    served_scratch: Vec<(f64, (f64, f64))>,
     /// What the last `link` linked, so the next one walks the stencils of
     /// only the cells near a change (see `link`): per linear cell its
     /// reach then (empty: no last link for these cells) and the range of
@@ -149,6 +151,9 @@ pub struct CellGrid<T: Real, const D: usize> {
     levels: Vec<f64>,
 }
 
+/// Occupied cells per task of `reaches` (a few microseconds of work).
+const REACH_PIECE: usize = 1024;
+
 /// Offsets per axis (in cells) covered by the table of link levels.
 const LEVEL_CELLS: i32 = 6;
 
@@ -179,6 +184,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             half_start: Vec::new(),
             half_links: Vec::new(),
             link_pieces: Vec::new(),
+            served_scratch: Vec::new(),
             prev_reach: Vec::new(),
             prev_at: Vec::new(),
             prev_links: Vec::new(),
@@ -355,6 +361,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// gap at which its links would change, so the links are the same for
     /// every r up to it (an h may grow that far without new links), and a
     /// function of the cells and h alone, not of earlier links.
+    #[cfg(test)]
     fn served_reach(&self, r: f64, limit: f64) -> f64 {
         self.served_reach_band(r, limit).0
     }
@@ -394,30 +401,65 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         limit
     }
 
-    /// Whether `link(h, margin)` would give every cell the reach it has:
-    /// then it would give the same links.
-    pub fn same_reach(&self, h: &[T], margin: f64) -> bool {
-        if self.cell_of.len() != h.len() || self.cell_reach.len() != self.cell_start.len() {
+    /// Links anew (as `link`) unless every cell's reach for `h` is the one
+    /// it has: then `link` would give the same links, and this returns
+    /// false without touching them. The cells' reaches are found once for
+    /// the test and the links.
+    pub fn link_unless_same_reach(&mut self, h: &[T], margin: f64) -> bool {
+        if self.serve(h, margin) {
             return false;
         }
+        self.set_reaches(margin);
+        self.link_served();
+        true
+    }
+
+    /// Each occupied cell's served reach and band for `h` at `margin` into
+    /// `served_scratch` (in the order of `occupied`), in parallel: a fold
+    /// over the cell's h, then a binary search and a root unless the
+    /// wanted reach lies in the band of the reach the cell has. Returns
+    /// whether every cell has the reach found.
+    fn serve(&mut self, h: &[T], margin: f64) -> bool {
         let limit = self.reach_limit();
         let z = T::splat(Default::default());
-        let banded = margin == self.band_margin && self.reach_band.len() == self.cell_reach.len();
-        self.occupied.par_iter().with_min_len(256).all(|&c| {
-            let hmax = h[self.range(c as usize)]
-                .iter()
-                .fold(z, |m, &x| larger_h(m, x))
-                .to_f64();
-            let r = hmax * margin;
-            if banded {
-                // Within the band the reach was given for: the same.
-                let (lo2, hi) = self.reach_band[c as usize];
-                if lo2 <= r * r && r <= hi {
-                    return true;
+        let current =
+            self.cell_of.len() == h.len() && self.cell_reach.len() == self.cell_start.len();
+        let banded =
+            current && margin == self.band_margin && self.reach_band.len() == self.cell_reach.len();
+        let mut served = std::mem::take(&mut self.served_scratch);
+        served.resize(self.occupied.len(), (0.0, (0.0, 0.0)));
+        let grid = &*self;
+        // In pieces, each a plain loop (rayon's map per item costs more
+        // than a cell's fold), which also tells whether its cells keep
+        // their reaches.
+        let same = served
+            .par_chunks_mut(REACH_PIECE)
+            .zip(grid.occupied.par_chunks(REACH_PIECE))
+            .map(|(served, occupied)| {
+                let mut same = current;
+                for (s, &c) in served.iter_mut().zip(occupied) {
+                    let c = c as usize;
+                    let hmax = h[grid.range(c)]
+                        .iter()
+                        .fold(z, |m, &x| larger_h(m, x))
+                        .to_f64();
+                    let r = hmax * margin;
+                    if banded {
+                        // Within the band the reach was given for: the same.
+                        let (lo2, hi) = grid.reach_band[c];
+                        if lo2 <= r * r && r <= hi {
+                            *s = (grid.cell_reach[c].to_f64(), (lo2, hi));
+                            continue;
+                        }
+                    }
+                    *s = grid.served_reach_band(r, limit);
+                    same &= current && T::from_f64(s.0) == grid.cell_reach[c];
                 }
-            }
-            T::from_f64(self.served_reach(r, limit)) == self.cell_reach[c as usize]
-        })
+                same
+            })
+            .reduce(|| true, |a, b| a & b);
+        self.served_scratch = served;
+        same
     }
 
     /// Whether `plan(domain, pos, support)` would give the cells there
@@ -543,8 +585,13 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// the links: what a distributed run needs to pick the ghosts before
     /// it links the cells with them. The links are stale until `link`.
     pub fn reaches(&mut self, h: &[T], margin: f64) {
+        self.serve(h, margin);
+        self.set_reaches(margin);
+    }
+
+    /// Writes the reaches `serve` found to the cells; the links are stale.
+    fn set_reaches(&mut self, margin: f64) {
         let total: usize = self.dims.iter().product();
-        let limit = self.reach_limit();
         let z = T::splat(Default::default());
         let mut reach = std::mem::take(&mut self.cell_reach);
         reach.clear();
@@ -555,11 +602,8 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let mut band = std::mem::take(&mut self.reach_band);
         band.clear();
         band.resize(total, (f64::INFINITY, f64::NEG_INFINITY));
-        for (p, &c) in self.occupied.iter().enumerate() {
-            let r = self.range(c as usize);
-            let hmax = h[r].iter().fold(z, |m, &x| larger_h(m, x)).to_f64();
-            let (served, b) = self.served_reach_band(hmax * margin, limit);
-            reach[c as usize] = T::from_f64(served);
+        for (p, (&c, &(r, b))) in self.occupied.iter().zip(&self.served_scratch).enumerate() {
+            reach[c as usize] = T::from_f64(r);
             band[c as usize] = b;
             pos[c as usize] = p as u32;
         }
@@ -584,6 +628,11 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// the sorted order.
     pub fn link(&mut self, h: &[T], margin: f64) {
         self.reaches(h, margin);
+        self.link_served();
+    }
+
+    /// The links of the reaches the cells have (`set_reaches`).
+    fn link_served(&mut self) {
         self.mark_dirty();
         // In pieces of LINK_PIECE cells, in parallel: each piece's links
         // into its own buffer and every cell's count, then the counts
@@ -1213,7 +1262,7 @@ mod tests {
 
     /// Every wanted reach in the band `served_reach_band` gives is served
     /// the reach of the one it was given for, at the band's edges too, and
-    /// just outside a band the reach differs or follows r (so `same_reach`
+    /// just outside a band the reach differs or follows r (so `serve`
     /// may take the band for the search).
     #[test]
     fn reach_band_serves_one_reach() {
@@ -1298,6 +1347,65 @@ mod tests {
         check::<2>(false);
         check::<3>(true);
         check::<3>(false);
+    }
+
+    /// `link_unless_same_reach` keeps the links exactly when a new `link`
+    /// would give every cell the reach it has, and otherwise links as
+    /// `link` does: the same reaches and links, through h that drift a
+    /// little (mostly within their bands) or jump (past them).
+    #[test]
+    fn links_kept_only_for_the_same_reaches() {
+        let mut rng = crate::ic::SplitMix64(11);
+        let n = 2000;
+        let (mut p, domain) = crate::ic::random_unit_box::<2>(n, &mut rng, true);
+        let support = 0.05;
+        for h in p.h.iter_mut() {
+            *h = support * (0.5 + rng.uniform() as f32);
+        }
+        let mut grid = CellGrid::new(1);
+        grid.plan(&domain, &p.pos, support).unwrap();
+        grid.sort_and_fill(&mut p, &mut Vec::new());
+        grid.link(&p.h, 1.05);
+        let (mut kept, mut linked) = (0, 0);
+        for round in 0..40 {
+            let mut fresh = grid.clone();
+            fresh.link(&p.h, 1.05);
+            let same = fresh.cell_reach == grid.cell_reach;
+            let before = grid.generation;
+            let relinked = grid.link_unless_same_reach(&p.h, 1.05);
+            assert_eq!(relinked, !same, "round {round}");
+            assert_eq!(grid.cell_reach, fresh.cell_reach, "round {round}");
+            assert_eq!(grid.half_start, fresh.half_start, "round {round}");
+            assert_eq!(grid.half_links, fresh.half_links, "round {round}");
+            if relinked {
+                linked += 1;
+                assert_ne!(
+                    grid.generation, before,
+                    "round {round}: relinked, same generation"
+                );
+            } else {
+                kept += 1;
+                assert_eq!(
+                    grid.generation, before,
+                    "round {round}: kept, new generation"
+                );
+            }
+            // Every h drifts by a part in a thousand; in every third round
+            // a few jump by up to 40%.
+            for h in p.h.iter_mut() {
+                *h *= 1.0 + 1e-3 * (rng.uniform() as f32 - 0.5);
+            }
+            if round % 3 == 2 {
+                for _ in 0..5 {
+                    let j = (rng.uniform() * n as f64) as usize % n;
+                    p.h[j] *= 0.6 + 0.8 * rng.uniform() as f32;
+                }
+            }
+        }
+        assert!(
+            kept > 5 && linked > 5,
+            "kept {kept}, linked {linked}: both ways not tried"
+        );
     }
 
     #[test]

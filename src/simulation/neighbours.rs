@@ -219,9 +219,9 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             // schedules planned again. Either way the links are a function
             // of the particles alone, whatever they were before, so a
             // resumed run finds the same ones.
-            if !keep || !grid.same_cells() || !grid.same_reach(&particles.h, REACH_MARGIN) {
+            if !keep || !grid.same_cells() {
                 grid.link(&particles.h, REACH_MARGIN);
-            } else if moved {
+            } else if !grid.link_unless_same_reach(&particles.h, REACH_MARGIN) && moved {
                 grid.renew_generation();
             }
         });
