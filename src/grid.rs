@@ -85,17 +85,21 @@ pub struct CellGrid<T: Real, const D: usize> {
     pub half_start: Vec<u32>,
     /// See `half_start`.
     pub half_links: Vec<Link>,
-    /// Per piece of cells, its half links while `link` makes them.
+    /// Per piece of cells, the half links `link` walked for its dirty cells.
     link_pieces: Vec<Vec<Link>>,
     /// Scratch of `reaches`: each occupied cell's served reach and band.
     served_scratch: Vec<(f64, (f64, f64))>,
     /// What the last `link` linked, so the next one walks the stencils of
     /// only the cells near a change (see `link`): per linear cell its
     /// reach then (empty: no last link for these cells) and the range of
-    /// its half links in `prev_links` (`u32::MAX` where it was empty).
+    /// its half links among those (`u32::MAX` where it was empty), kept in
+    /// `half_links` until `set_reaches` moves them to `prev_links`.
     prev_reach: Vec<T>,
     prev_at: Vec<(u32, u32)>,
     prev_links: Vec<Link>,
+    /// Whether the last link's links are in `prev_links` (moved there by
+    /// `set_reaches`) rather than still in `half_links`.
+    links_in_prev: bool,
     /// Per linear cell, whether its links must be walked anew (scratch).
     dirty: Vec<bool>,
     /// Per occupied cell, all its links (its half links and the half links
@@ -188,6 +192,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             prev_reach: Vec::new(),
             prev_at: Vec::new(),
             prev_links: Vec::new(),
+            links_in_prev: false,
             dirty: Vec::new(),
             full_start: Vec::new(),
             full_links: Vec::new(),
@@ -612,6 +617,11 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         self.reach_band = band;
         self.band_margin = margin;
         // The links are stale: no schedule may take them for current ones.
+        // The last link's links are what the next keeps of them.
+        if !self.links_in_prev {
+            std::mem::swap(&mut self.prev_links, &mut self.half_links);
+            self.links_in_prev = true;
+        }
         self.half_links.clear();
         self.half_start.clear();
         self.generation = 0;
@@ -634,41 +644,42 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
     /// The links of the reaches the cells have (`set_reaches`).
     fn link_served(&mut self) {
         self.mark_dirty();
-        // In pieces of LINK_PIECE cells, in parallel: each piece's links
-        // into its own buffer and every cell's count, then the counts
-        // summed and the buffers joined in order: the same links in the
-        // same order for any split, from one walk of each stencil. A cell
-        // not `dirty` has the links it had (they are a function of its
-        // reach and of the occupancy and reaches of the cells in its
-        // stencil, all unchanged): copied, not walked.
-        const LINK_PIECE: usize = 1024;
+        // Two passes over pieces of LINK_PIECE cells, in parallel: every
+        // cell's count of links, then, with the counts summed, each piece
+        // writes its cells' links into its own part of `half_links`: the
+        // same links in the same order for any split. A cell not `dirty`
+        // has the links it had (they are a function of its reach and of
+        // the occupancy and reaches of the cells in its stencil, all
+        // unchanged): counted and copied from the last link's, not walked;
+        // a dirty cell's stencil is walked once, into its piece's buffer.
+        const LINK_PIECE: usize = 256;
         let mut start = std::mem::take(&mut self.half_start);
         let mut links = std::mem::take(&mut self.half_links);
-        let mut pieces = std::mem::take(&mut self.link_pieces);
+        let mut walked = std::mem::take(&mut self.link_pieces);
         let cells = self.occupied.len();
         let used = cells.div_ceil(LINK_PIECE);
-        if pieces.len() < used {
-            pieces.resize_with(used, Vec::new);
+        if walked.len() < used {
+            walked.resize_with(used, Vec::new);
         }
         start.clear();
-        start.resize(cells, 0);
+        start.resize(cells + 1, 0);
         let grid = &*self;
-        start
+        start[..cells]
             .par_chunks_mut(LINK_PIECE)
-            .zip(pieces.par_iter_mut())
+            .zip(walked.par_iter_mut())
             .zip(grid.occupied.par_chunks(LINK_PIECE))
-            .for_each(|((counts, piece), occupied)| {
-                piece.clear();
+            .for_each(|((counts, walked), occupied)| {
+                walked.clear();
                 for (k, &c) in counts.iter_mut().zip(occupied) {
-                    let before = piece.len();
                     let c = c as usize;
-                    if grid.dirty[c] {
-                        grid.half_links_of(c, |l| piece.push(l));
+                    *k = if grid.dirty[c] {
+                        let before = walked.len();
+                        grid.half_links_of(c, |l| walked.push(l));
+                        (walked.len() - before) as u32
                     } else {
                         let (s, e) = grid.prev_at[c];
-                        piece.extend_from_slice(&grid.prev_links[s as usize..e as usize]);
-                    }
-                    *k = (piece.len() - before) as u32;
+                        e - s
+                    };
                 }
             });
         let mut sum = 0u32;
@@ -677,13 +688,46 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             *s = sum;
             sum += k;
         }
-        start.push(sum);
         links.clear();
-        links.reserve(sum as usize);
-        for piece in &pieces[..used] {
-            links.extend_from_slice(piece);
+        links.resize(sum as usize, Link { cell: 0, image: 0 });
+        /// Writes the links of the cells of pieces `pieces` into `out`
+        /// (their part of the links), halving the pieces over the pool.
+        fn fill<T: Real, const D: usize>(
+            grid: &CellGrid<T, D>,
+            start: &[u32],
+            walked: &[Vec<Link>],
+            out: &mut [Link],
+            pieces: std::ops::Range<usize>,
+        ) {
+            let first = |piece: usize| start[(piece * LINK_PIECE).min(start.len() - 1)];
+            if pieces.len() > 1 {
+                let mid = pieces.start + pieces.len() / 2;
+                let (lo, hi) = out.split_at_mut((first(mid) - first(pieces.start)) as usize);
+                rayon::join(
+                    || fill(grid, start, walked, lo, pieces.start..mid),
+                    || fill(grid, start, walked, hi, mid..pieces.end),
+                );
+                return;
+            }
+            let cells = pieces.start * LINK_PIECE..(pieces.end * LINK_PIECE).min(start.len() - 1);
+            let (mut k, mut w) = (0, 0);
+            for (&c, p) in grid.occupied[cells.clone()].iter().zip(cells) {
+                let c = c as usize;
+                let n = (start[p + 1] - start[p]) as usize;
+                let from = if grid.dirty[c] {
+                    w += n;
+                    &walked[pieces.start][w - n..w]
+                } else {
+                    let (s, e) = grid.prev_at[c];
+                    &grid.prev_links[s as usize..e as usize]
+                };
+                out[k..k + n].copy_from_slice(from);
+                k += n;
+            }
+            debug_assert_eq!(k, out.len());
         }
-        self.link_pieces = pieces;
+        fill(&*self, &start, &walked, &mut links, 0..used);
+        self.link_pieces = walked;
         self.half_start = start;
         self.half_links = links;
         self.keep_links();
@@ -748,8 +792,9 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         for (p, &c) in self.occupied.iter().enumerate() {
             self.prev_at[c as usize] = (self.half_start[p], self.half_start[p + 1]);
         }
-        self.prev_links.clear();
-        self.prev_links.extend_from_slice(&self.half_links);
+        // The links themselves stay in `half_links` until the next
+        // `set_reaches` moves them here (`links_in_prev`): no copy.
+        self.links_in_prev = false;
     }
 
     /// A new `generation` with the links kept: after a sort that moved
@@ -1406,6 +1451,62 @@ mod tests {
             kept > 5 && linked > 5,
             "kept {kept}, linked {linked}: both ways not tried"
         );
+    }
+
+    /// The full links `build_full_links` gives (a counting sort in place)
+    /// are those of a plain walk of every half link in order (each pushed
+    /// to its own cell's list and, inverted, to the list of the cell it
+    /// links), for boxes of thousands of cells and for a box so small that
+    /// cells link their own images.
+    #[test]
+    fn full_links_are_the_walk_of_every_half_link() {
+        fn walk<T: Real, const D: usize>(g: &CellGrid<T, D>) -> (Vec<u32>, Vec<Link>) {
+            let cells = g.occupied.len();
+            let mut lists = vec![Vec::new(); cells];
+            for p in 0..cells {
+                for l in g.half(p) {
+                    lists[p].push(*l);
+                    let back = Link {
+                        cell: g.occupied[p],
+                        image: inverse_image(l.image),
+                    };
+                    lists[g.occupied_pos[l.cell as usize] as usize].push(back);
+                }
+            }
+            let mut start = vec![0u32];
+            for list in &lists {
+                start.push(start.last().unwrap() + list.len() as u32);
+            }
+            (start, lists.concat())
+        }
+        fn check<const D: usize>(n: usize, support: f32, seed: u64) -> (usize, bool) {
+            let mut rng = crate::ic::SplitMix64(seed);
+            let (mut p, domain) = crate::ic::random_unit_box::<D>(n, &mut rng, true);
+            for h in p.h.iter_mut() {
+                *h = support * (0.3 + rng.uniform() as f32);
+            }
+            let mut g = CellGrid::new(1);
+            g.plan(&domain, &p.pos, support).unwrap();
+            g.sort_and_fill(&mut p, &mut Vec::new());
+            g.link(&p.h, 1.05);
+            g.build_full_links();
+            let (start, links) = walk(&g);
+            assert!(start.len() > 1, "{D}D: no cells");
+            assert_eq!(g.full_start, start, "{D}D, {n} particles");
+            assert_eq!(g.full_links, links, "{D}D, {n} particles");
+            assert!(
+                links.iter().any(|l| l.image != 0),
+                "{D}D: no periodic images linked"
+            );
+            let own =
+                (0..g.occupied.len()).any(|p| g.half(p).iter().any(|l| l.cell == g.occupied[p]));
+            (g.occupied.len(), own)
+        }
+        // Thousands of cells (many pieces), then a box of a few cells.
+        assert!(check::<2>(40000, 0.006, 3).0 > 4000);
+        assert!(check::<3>(30000, 0.04, 5).0 > 4000);
+        assert!(check::<2>(12, 0.4, 7).1, "2D: no cell links its own image");
+        assert!(check::<3>(10, 0.45, 9).1, "3D: no cell links its own image");
     }
 
     #[test]
