@@ -458,7 +458,9 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                         }
                     }
                     *s = grid.served_reach_band(r, limit);
-                    same &= current && T::from_f64(s.0) == grid.cell_reach[c];
+                    // (`same` starts false where the grid has no reaches
+                    // to compare with.)
+                    same = same && T::from_f64(s.0) == grid.cell_reach[c];
                 }
                 same
             })
