@@ -75,7 +75,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             self.refresh_ghosts();
             self.derive_ghosts();
         }
-        if !self.partial {
+        // A gather over the updated particles, or, where most are updated,
+        // the symmetric pass into scratch outputs (each pair of two updated
+        // particles evaluated from both sides in a gather, which gives
+        // exactly opposite forces: the pair formula is symmetric in its
+        // operations).
+        let everybody = !self.partial || SYMMETRIC_SHARE * self.stats.active > self.n_total();
+        // The pass writes into the particles' own buffers, lent to it: all
+        // of them for a pass over everybody; a gather writes only the
+        // updated particles' entries and leaves the others' values be.
+        // Only the symmetric pass of a partial step writes scratch.
+        let lend = !self.partial || !everybody;
+        if lend {
             self.swap_force_outputs();
         }
         let p = &self.particles;
@@ -91,11 +102,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             .with_derived(&self.h_inv, &self.scratch)
             .with_scheme(scheme);
         let geo = Geometry::of(p);
-        // With bins, a gather over the updated particles (each pair of two
-        // of them evaluated from both sides, which gives exactly opposite
-        // forces: the pair formula is symmetric in its operations), or,
-        // where most are updated, the symmetric pass into scratch outputs.
-        let everybody = !self.partial || SYMMETRIC_SHARE * self.stats.active > self.n_total();
         if !everybody {
             let start = Instant::now();
             self.grid.build_full_links();
@@ -118,7 +124,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             KernelKind::WendlandC2 => with_kernel!(force.with_kernel::<WendlandC2>()),
             KernelKind::WendlandC4 => with_kernel!(force.with_kernel::<WendlandC4>()),
         }
-        if self.partial {
+        if !lend {
             // Only the updated particles take their new values.
             let (p, out) = (&mut self.particles, &self.force_out);
             for &i in &self.updating {
@@ -131,8 +137,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 p.v_sig[i] = out[D + 2][i];
             }
         } else {
-            // The outputs were written into the particles' own buffers, lent
-            // to the pass (no second copy of them is kept).
+            // The outputs were written into the particles' own buffers (no
+            // second copy of them is kept).
             self.swap_force_outputs();
         }
         if let Some(ext) = &self.external {
