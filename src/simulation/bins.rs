@@ -405,9 +405,20 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let p = &self.particles;
         let (cfl, evolves) = (self.config.cfl, self.config.eos.evolves_energy());
         let longest = timebins::longest_from(block.tick);
-        self.span.clear();
-        self.span
-            .extend(p.step_begin.iter().zip(&p.step_end).map(|(b, e)| e - b));
+        // Every particle's step length, in parallel pieces (each a plain
+        // loop, which vectorises).
+        self.span.resize(p.len(), 0);
+        let span = &mut self.span;
+        in_pool(&self.pool, || {
+            span.par_chunks_mut(BIN_PIECE)
+                .zip(p.step_begin.par_chunks(BIN_PIECE))
+                .zip(p.step_end.par_chunks(BIN_PIECE))
+                .for_each(|((s, b), e)| {
+                    for ((s, &b), &e) in s.iter_mut().zip(b).zip(e) {
+                        *s = e - b;
+                    }
+                });
+        });
         let mut bad = Ok(());
         for &i in &self.updating {
             let i = i as usize;
@@ -450,15 +461,30 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if !self.woke.swap(false, Ordering::Relaxed) {
             return;
         }
-        for i in 0..self.particles.len() {
-            // Plain memory (the limiter is done): no atomic swap per particle.
-            let cap = std::mem::replace(self.wake[i].get_mut(), NOT_WOKEN);
-            if cap == NOT_WOKEN {
+        // The pieces that hold a woken particle, found in parallel (few
+        // do); then those pieces in index order.
+        let wake = &mut self.wake;
+        in_pool(&self.pool, || {
+            wake.par_chunks_mut(BIN_PIECE)
+                .map(|w| w.iter_mut().any(|c| *c.get_mut() != NOT_WOKEN) as u32)
+                .collect_into_vec(&mut self.piece_counts)
+        });
+        for j in 0..self.piece_counts.len() {
+            if self.piece_counts[j] == 0 {
                 continue;
             }
-            let end = timebins::woken_end(block.tick, cap);
-            if self.particles.step_end[i] > end {
-                self.cut_step(block, i, end);
+            let first = j * BIN_PIECE;
+            for i in first..(first + BIN_PIECE).min(self.particles.len()) {
+                // Plain memory (the limiter is done): no atomic swap per
+                // particle.
+                let cap = std::mem::replace(self.wake[i].get_mut(), NOT_WOKEN);
+                if cap == NOT_WOKEN {
+                    continue;
+                }
+                let end = timebins::woken_end(block.tick, cap);
+                if self.particles.step_end[i] > end {
+                    self.cut_step(block, i, end);
+                }
             }
         }
     }
@@ -740,6 +766,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
     }
 }
+
+/// Particles per piece of the time-bin driver's parallel scans over all
+/// particles (a few microseconds of work each).
+const BIN_PIECE: usize = 4096;
 
 /// Which half kick of a step.
 #[derive(Clone, Copy, PartialEq, Eq)]
