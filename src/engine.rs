@@ -1101,9 +1101,25 @@ struct SegmentCache {
     /// `segments`; `u32::MAX` at the start where not made yet.
     at: Vec<(u32, u32)>,
     segments: Vec<CellRun>,
-    /// Scratch of one cell's segments.
-    one: Vec<Target>,
+    /// The cells (linear index, position in `occupied`) `cover` makes
+    /// (scratch).
+    todo: Vec<(u32, u32)>,
+    /// Per parallel piece of `todo`, its cells' segments (scratch).
+    pieces: Vec<CoverPiece>,
 }
+
+/// The segments one piece of `SegmentCache::cover` made: per cell its
+/// number of them, and all of them in the cells' order.
+#[derive(Debug, Default)]
+struct CoverPiece {
+    one: Vec<Target>,
+    counts: Vec<u32>,
+    runs: Vec<CellRun>,
+}
+
+/// Cells per piece of `SegmentCache::cover` at least (a cell's segments
+/// take some hundred instructions).
+const COVER_MIN_PIECE: usize = 64;
 
 /// A merged neighbour segment by its cells: the particles of cells `first`
 /// to `last` (linear indices; cells whose Morton keys follow each other,
@@ -1128,19 +1144,37 @@ impl SegmentCache {
             self.at.resize(grid.occupied.len(), (u32::MAX, 0));
             self.segments.clear();
         }
+        // The cells not made yet, each once (marked as listed).
+        self.todo.clear();
         for (c, p) in grid.cells_of(list) {
-            if self.at[p].0 != u32::MAX {
-                continue;
+            if self.at[p].0 == u32::MAX {
+                self.at[p].0 = u32::MAX - 1;
+                self.todo.push((c as u32, p as u32));
             }
-            link_targets(grid, Some(c), grid.full(p), &mut self.one);
-            merge_targets(grid, &mut self.one);
-            let start = self.segments.len() as u32;
-            self.segments.extend(self.one.iter().map(|t| CellRun {
-                first: grid.cell_of[t.start as usize],
-                last: grid.cell_of[t.end as usize - 1],
-                image: t.image,
-            }));
-            self.at[p] = (start, self.segments.len() as u32);
+        }
+        if self.todo.is_empty() {
+            return;
+        }
+        // Their segments in parallel pieces (each cell's its own: the same
+        // whichever piece makes them), then appended in the pieces' order.
+        let pieces = self
+            .todo
+            .len()
+            .div_ceil(COVER_MIN_PIECE)
+            .min(8 * rayon::current_num_threads())
+            .max(1);
+        if self.pieces.len() < pieces {
+            self.pieces.resize_with(pieces, Default::default);
+        }
+        let per = self.todo.len().div_ceil(pieces);
+        cover_pieces(grid, &mut self.pieces[..pieces], &self.todo, per);
+        for (piece, cells) in self.pieces.iter().zip(self.todo.chunks(per)) {
+            let mut start = self.segments.len() as u32;
+            self.segments.extend_from_slice(&piece.runs);
+            for (&(_, p), &n) in cells.iter().zip(&piece.counts) {
+                self.at[p as usize] = (start, start + n);
+                start += n;
+            }
         }
     }
 
@@ -1148,6 +1182,42 @@ impl SegmentCache {
     fn of(&self, p: usize) -> &[CellRun] {
         let (s, e) = self.at[p];
         &self.segments[s as usize..e as usize]
+    }
+}
+
+/// The segments of the cells `todo`, `per` of them into each of `pieces`
+/// (halves of the pieces in parallel).
+fn cover_pieces<T: Real, const D: usize>(
+    grid: &CellGrid<T, D>,
+    pieces: &mut [CoverPiece],
+    todo: &[(u32, u32)],
+    per: usize,
+) {
+    if pieces.len() > 1 {
+        let half = pieces.len() / 2;
+        let (l, r) = pieces.split_at_mut(half);
+        let (tl, tr) = todo.split_at((half * per).min(todo.len()));
+        crate::parallel::join(
+            || cover_pieces(grid, l, tl, per),
+            || cover_pieces(grid, r, tr, per),
+        );
+        return;
+    }
+    let Some(piece) = pieces.first_mut() else {
+        return;
+    };
+    piece.counts.clear();
+    piece.runs.clear();
+    for &(c, p) in todo {
+        let one = &mut piece.one;
+        link_targets(grid, Some(c as usize), grid.full(p as usize), one);
+        merge_targets(grid, one);
+        piece.counts.push(one.len() as u32);
+        piece.runs.extend(one.iter().map(|t: &Target| CellRun {
+            first: grid.cell_of[t.start as usize],
+            last: grid.cell_of[t.end as usize - 1],
+            image: t.image,
+        }));
     }
 }
 
