@@ -672,13 +672,24 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // The cells' ranges are disjoint: by their starts, the candidates
         // come in index order.
         marked.sort_unstable_by_key(|&c| grid.cell_start[c as usize]);
+        // Room for all their particles first, then each written and kept
+        // unless updated: no branch per particle (updated and inactive
+        // particles alternate unpredictably near the shock).
+        let room = marked.iter().map(|&c| grid.range(c as usize).len()).sum();
         self.ring.clear();
+        self.ring.resize(room, 0);
+        let mut kept = 0;
         for &c in marked.iter() {
             let r = grid.range(c as usize);
-            let own = r.start.max(owned.start)..r.end.min(owned.end);
-            self.ring
-                .extend(own.filter(|&i| p.step_end[i] != tick).map(|i| i as u32));
+            // (Empty for a ghost cell: its particles are not owned.)
+            let from = r.start.max(owned.start);
+            let own = from..r.end.min(owned.end).max(from);
+            for (i, &e) in own.clone().zip(&p.step_end[own]) {
+                self.ring[kept] = i as u32;
+                kept += (e != tick) as usize;
+            }
         }
+        self.ring.truncate(kept);
         // Of these, those with an updated particle within reach. Each
         // test reads only positions, h and steps, so the set is the same
         // for any thread count and, with the ghosts, on any rank.
