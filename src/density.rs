@@ -274,7 +274,15 @@ pub fn newton_h(
     hi: &mut f64,
 ) -> HStep<f64> {
     let vd = crate::kernel::unit_ball_volume(dim);
-    let target = mass * neighbours / (vd * h.powi(dim as i32));
+    // h^dim as powi forms it (repeated squaring: h, h h, h (h h)), in
+    // products instead of its call.
+    let h_dim = match dim {
+        1 => h,
+        2 => h * h,
+        3 => h * (h * h),
+        _ => h.powi(dim as i32),
+    };
+    let target = mass * neighbours / (vd * h_dim);
     let f = rho - target;
     let df = drho_dh + dim as f64 * target / h;
     if f < 0.0 {
@@ -306,5 +314,27 @@ pub fn newton_h(
         HStep::Converged
     } else {
         HStep::Next(next)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The Newton step's h^dim in products is powi's own value, to the bit,
+    /// over many h (so the h iteration is the one it was with powi).
+    #[test]
+    fn newton_step_takes_powi_bits() {
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let h = f64::from_bits(0x3F50_0000_0000_0000 | (x >> 12)) * 3.7;
+            // The exponent as the step has it, unknown to the compiler (a
+            // constant one with a constant h is folded to the correctly
+            // rounded power, which is not what the step computed).
+            let [two, three] = std::hint::black_box([2, 3]);
+            assert_eq!((h * h).to_bits(), h.powi(two).to_bits(), "h {h}");
+            assert_eq!((h * (h * h)).to_bits(), h.powi(three).to_bits(), "h {h}");
+        }
     }
 }
