@@ -612,9 +612,16 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 let end = &self.particles.step_end[owned.start as usize..owned.end as usize];
                 for (j, c) in end.chunks(CHUNK).enumerate() {
                     if c.iter().fold(false, |any, &e| any | (e == b.tick)) {
+                        // Those of the eight, without a branch per particle
+                        // (updated and inactive ones alternate
+                        // unpredictably near the shock).
                         let first = owned.start + (j * CHUNK) as u32;
-                        let ends = (first..).zip(c).filter(|&(_, &e)| e == b.tick);
-                        self.updating.extend(ends.map(|(i, _)| i));
+                        let (mut some, mut k) = ([0u32; CHUNK], 0);
+                        for (i, &e) in (first..).zip(c) {
+                            some[k] = i;
+                            k += (e == b.tick) as usize;
+                        }
+                        self.updating.extend_from_slice(&some[..k]);
                     }
                 }
             }
