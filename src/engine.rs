@@ -1157,12 +1157,7 @@ impl SegmentCache {
         }
         // Their segments in parallel pieces (each cell's its own: the same
         // whichever piece makes them), then appended in the pieces' order.
-        let pieces = self
-            .todo
-            .len()
-            .div_ceil(COVER_MIN_PIECE)
-            .min(8 * rayon::current_num_threads())
-            .max(1);
+        let pieces = pieces_for(self.todo.len(), COVER_MIN_PIECE);
         if self.pieces.len() < pieces {
             self.pieces.resize_with(pieces, Default::default);
         }
@@ -1183,6 +1178,14 @@ impl SegmentCache {
         let (s, e) = self.at[p];
         &self.segments[s as usize..e as usize]
     }
+}
+
+/// How many pieces `len` entries make with at least `min` in each, a few
+/// per thread.
+fn pieces_for(len: usize, min: usize) -> usize {
+    len.div_ceil(min)
+        .min(8 * rayon::current_num_threads())
+        .max(1)
 }
 
 /// The segments of the cells `todo`, `per` of them into each of `pieces`
@@ -1389,11 +1392,7 @@ impl<T: Real> Engine<T> {
         }
         // A few pieces per thread (each particle's sum is its own, so the
         // split does not change the result).
-        let pieces = list
-            .len()
-            .div_ceil(GATHER_MIN_PIECE)
-            .min(8 * rayon::current_num_threads())
-            .max(1);
+        let pieces = pieces_for(list.len(), GATHER_MIN_PIECE);
         if self.segments.len() < pieces {
             self.segments.resize_with(pieces, Default::default);
         }
