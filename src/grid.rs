@@ -705,7 +705,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             if pieces.len() > 1 {
                 let mid = pieces.start + pieces.len() / 2;
                 let (lo, hi) = out.split_at_mut((first(mid) - first(pieces.start)) as usize);
-                rayon::join(
+                crate::parallel::join(
                     || fill(grid, start, walked, lo, pieces.start..mid),
                     || fill(grid, start, walked, hi, mid..pieces.end),
                 );

@@ -466,11 +466,11 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         let wake = &mut self.wake;
         in_pool(&self.pool, || {
             wake.par_chunks_mut(BIN_PIECE)
-                .map(|w| w.iter_mut().any(|c| *c.get_mut() != NOT_WOKEN) as u32)
-                .collect_into_vec(&mut self.piece_counts)
+                .map(|w| w.iter_mut().any(|c| *c.get_mut() != NOT_WOKEN))
+                .collect_into_vec(&mut self.woken_pieces)
         });
-        for j in 0..self.piece_counts.len() {
-            if self.piece_counts[j] == 0 {
+        for j in 0..self.woken_pieces.len() {
+            if !self.woken_pieces[j] {
                 continue;
             }
             let first = j * BIN_PIECE;

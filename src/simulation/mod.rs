@@ -183,9 +183,9 @@ pub struct Simulation<T: Real, const D: usize> {
     spans: crate::timebins::CellSpans,
     /// Whether the limiter woke any particle up.
     woke: AtomicBool,
-    /// Per piece of `BIN_PIECE` particles, a count or a flag (scratch of
-    /// the time-bin driver's parallel scans).
-    piece_counts: Vec<u32>,
+    /// Per piece of `BIN_PIECE` particles, whether it holds a particle
+    /// the limiter woke (scratch of `wake_up`).
+    woken_pieces: Vec<bool>,
     /// The units of the last diagnostics' sums (`diagnostics_and_canary`
     /// tries them first; `i32::MIN`: none yet).
     diag_units: [AtomicI32; 7],
@@ -505,7 +505,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             per_particle: Vec::new(),
             wake: Vec::new(),
             woke: AtomicBool::new(false),
-            piece_counts: Vec::new(),
+            woken_pieces: Vec::new(),
             diag_units: std::array::from_fn(|_| AtomicI32::new(i32::MIN)),
             new_steps: Vec::new(),
             switched: Vec::new(),
