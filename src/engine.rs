@@ -575,6 +575,7 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     grid: &CellGrid<T, D>,
     inter: &I,
     geo: Geometry<'_, T, D>,
+    group: &mut Group<T, V, D, I>,
     run: std::ops::Range<usize>,
     cell_end: usize,
     base: usize,
@@ -605,7 +606,6 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     for t in targets {
         target_blocks::<T, V, D>(grid, geo, t, true, blocks);
     }
-    let mut group = Group::<T, V, D, I>::empty(inter);
     let mut g0 = run.start;
     while g0 < cell_end {
         let gn = (cell_end - g0).min(GROUP);
@@ -631,7 +631,7 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
             };
             let mut hit = 0u32;
             for g in 0..gn {
-                if V::any(row(&group, g).0) {
+                if V::any(row(group, g).0) {
                     hit |= 1 << g;
                 }
             }
@@ -651,7 +651,7 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
                 }
                 // Recomputed rather than kept: cheaper than spilling
                 // GROUP distance vectors.
-                let (m, dx, r2) = row(&group, g);
+                let (m, dx, r2) = row(group, g);
                 count.evaluated += V::LANES as u64;
                 count.within += V::count(m) as u64;
                 let (fa, fb) = inter.pair(&group.p[g], &pb, dx, r2);
@@ -1315,11 +1315,15 @@ impl<T: Real> Engine<T> {
                 ..
             } = scratch;
             *count = LaneUse::default();
+            // One group for the chunk, refilled per group of a cell: its
+            // arrays are kilobytes, too many to set up per cell.
+            let mut group = Group::<T, V, D, I>::empty(inter);
             for c in cells.iter() {
                 symmetric_cell::<T, V, D, I>(
                     grid,
                     inter,
                     geo,
+                    &mut group,
                     c.start as usize..c.run_end as usize,
                     c.end as usize,
                     base,
