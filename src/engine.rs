@@ -586,25 +586,22 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     halo: &mut [Vec<T>],
 ) {
     let len = <I::Acc<V> as Accum<V>>::LEN;
-    let tzero = T::splat(Default::default());
-    // The j-blocks: the own run's, then the targets'.
+    // The j-blocks: the own run's, then the targets'. With boxes only
+    // where the cell holds more than one group: a block's box costs about
+    // what testing one group's rows against it does.
+    let boxed = cell_end - run.start > GROUP;
     blocks.clear();
-    let mut b = run.start;
-    while b < run.end {
-        let count = (run.end - b).min(V::LANES);
-        blocks.push(jblock::<T, V, D>(
-            geo,
-            b,
-            count,
-            [tzero; MAX_DIM],
-            b - base,
-            true,
-        ));
-        b += V::LANES;
-    }
+    let own_run = Target {
+        start: run.start as u32,
+        end: run.end as u32,
+        image: 0,
+        offset: (run.start - base) as u32,
+        own: true,
+    };
+    target_blocks::<T, V, D>(grid, geo, &own_run, boxed, blocks);
     let own_blocks = blocks.len();
     for t in targets {
-        target_blocks::<T, V, D>(grid, geo, t, true, blocks);
+        target_blocks::<T, V, D>(grid, geo, t, boxed, blocks);
     }
     let mut g0 = run.start;
     while g0 < cell_end {
