@@ -252,88 +252,6 @@ pub(crate) fn load_lanes<V: Num>(f: &[V::Scalar], start: usize) -> V {
     }
 }
 
-/// The particles a of one tile row: two on 16 lanes (a row is then two a
-/// against a j-block of 8 b, each b in both halves of the lanes: lane l
-/// pairs a `l / 8` with b `l % 8`), else one (a against `LANES` b). Two
-/// consecutive a are close, so their rows of 8 fill the lanes better
-/// than one a's row of 16 (2D, the model of docs/models/gather_tiles.py
-/// with groups cut at cells: 4.62 -> 3.96 vectors per particle).
-#[inline(always)]
-fn a_per_row<V: Num>() -> usize {
-    if V::LANES >= 16 {
-        2
-    } else {
-        1
-    }
-}
-
-/// The b of one j-block: `LANES / a_per_row`.
-#[inline(always)]
-fn block_len<V: Num>() -> usize {
-    V::LANES / a_per_row::<V>()
-}
-
-/// A j-block's values of field `f` from `start` in every row's half: lane
-/// l holds `f[start + l % block_len]` (zero past the array's end).
-#[inline(always)]
-fn load_block<V: Num>(f: &[V::Scalar], start: usize) -> V {
-    if a_per_row::<V>() == 1 {
-        load_lanes::<V>(f, start)
-    } else if start + block_len::<V>() <= f.len() {
-        V::load_twice(f, start)
-    } else {
-        let mut buf = [<V::Scalar as Default>::default(); MAX_LANES];
-        let m = f.len() - start;
-        buf[..m].copy_from_slice(&f[start..]);
-        V::load_twice(&buf, 0)
-    }
-}
-
-/// The lanes of a j-block's first `count` b, in every half.
-#[inline(always)]
-fn block_mask<V: Num>(count: usize) -> V::Mask {
-    let n = block_len::<V>();
-    let mut m = V::lane_range(0, count);
-    for j in 1..a_per_row::<V>() {
-        m = V::or(m, V::lane_range(j * n, j * n + count));
-    }
-    m
-}
-
-/// The lanes of a row whose b (from `start`) is at least its a, the a of
-/// half j being `first + j`: b >= a, or with `first` one more, b > a.
-#[inline(always)]
-fn from_members<V: Num>(first: usize, start: usize) -> V::Mask {
-    let n = block_len::<V>();
-    let mut m = V::lane_range((first).saturating_sub(start).min(n), n);
-    for j in 1..a_per_row::<V>() {
-        let lo = (first + j).saturating_sub(start).min(n);
-        m = V::or(m, V::lane_range(j * n + lo, (j + 1) * n));
-    }
-    m
-}
-
-/// Slot k's b side of a row's lanes summed over its halves (lane i < the
-/// block's length: b i's), the lanes past them the slot's identity.
-#[inline(always)]
-fn fold_halves<T: Real, V: Num<Scalar = T>, A: Accum<V>>(v: V, k: usize) -> V {
-    if a_per_row::<V>() == 1 {
-        return v;
-    }
-    let folded = combine::<V, A>(k, v, v.swap_halves());
-    V::select(V::lane_range(0, block_len::<V>()), folded, identity::<T, V, A>(k))
-}
-
-/// The identity of slot k's combination: -0 for sums, -inf for maxima.
-#[inline(always)]
-fn identity<T: Real, V: Num<Scalar = T>, A: Accum<V>>(k: usize) -> V {
-    if A::is_max(k) {
-        V::splat(T::from_f64(f64::NEG_INFINITY))
-    } else {
-        -V::splat(Default::default())
-    }
-}
-
 /// Adds (or maxes) `v` into `s[off..off + LANES]`; masked lanes of `v` hold
 /// the identity (-0 or -inf), so writing them back changes nothing. Only
 /// the lanes inside `s` are written.
@@ -384,7 +302,12 @@ fn reduce<T: Real, V: Num<Scalar = T>, A: Accum<V>, S: Accum<T>>(acc: &A) -> S {
 /// b's side of a block, masked lanes set to the identity of their slot.
 #[inline(always)]
 fn b_side<T: Real, V: Num<Scalar = T>, A: Accum<V>>(fb: &A, m: V::Mask, k: usize) -> V {
-    V::select(m, fb.get(k), identity::<T, V, A>(k))
+    let identity = if A::is_max(k) {
+        V::splat(T::from_f64(f64::NEG_INFINITY))
+    } else {
+        -V::splat(Default::default())
+    };
+    V::select(m, fb.get(k), identity)
 }
 
 /// The most axes a pass handles (the grid's Morton keys have three).
@@ -449,13 +372,13 @@ impl LaneUse {
     }
 }
 
-/// One j-block of a tile: up to `block_len` consecutive b of one target
+/// One j-block of a tile: up to `LANES` consecutive b of one target
 /// (or of the cell's own run), their bounding box (shifted) and largest h,
 /// and where their side goes.
 #[derive(Debug, Clone, Copy)]
 struct JBlock<T> {
     start: usize,
-    /// b in use (`1..=block_len`).
+    /// Lanes in use (`1..=LANES`).
     count: usize,
     shift: [T; MAX_DIM],
     lo: [T; MAX_DIM],
@@ -509,17 +432,13 @@ fn jblock<T: Real, V: Num<Scalar = T>, const D: usize>(
     }
 }
 
-/// The i side of a tile: up to `GROUP` particles a in rows of
-/// `a_per_row` (each a splatted over its half of the lanes), with their
-/// bounding box and largest h, and their sums (a row's, per half).
+/// The i side of a tile: up to `GROUP` particles a, splatted, with their
+/// bounding box and largest h, and their sums.
 struct Group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> {
     len: usize,
-    rows: usize,
     p: [I::P<V>; GROUP],
     x: [[V; D]; GROUP],
     h: [V; GROUP],
-    /// The lanes of the row's members (a last row may have one a of two).
-    members: [V::Mask; GROUP],
     acc: [I::Acc<V>; GROUP],
     lo: [T; MAX_DIM],
     hi: [T; MAX_DIM],
@@ -535,11 +454,9 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T,
         let zero = V::splat(Default::default());
         Group {
             len: 0,
-            rows: 0,
             p: [inter.load(|_: &[T]| zero); GROUP],
             x: [[zero; D]; GROUP],
             h: [zero; GROUP],
-            members: [V::lane_range(0, V::LANES); GROUP],
             acc: [<I::Acc<V> as Accum<V>>::zero(); GROUP],
             lo: [T::from_f64(f64::INFINITY); MAX_DIM],
             hi: [T::from_f64(f64::NEG_INFINITY); MAX_DIM],
@@ -557,45 +474,21 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T,
         g.lo = [T::from_f64(f64::INFINITY); MAX_DIM];
         g.hi = [T::from_f64(f64::NEG_INFINITY); MAX_DIM];
         g.h_max = T::splat(Default::default());
-        let mut list = [0usize; GROUP];
         for a in members {
-            list[g.len] = a;
+            let i = g.len;
+            g.p[i] = inter.load(|f: &[T]| V::splat(f[a]));
             for k in 0..D {
                 let x = geo.pos[k][a];
+                g.x[i][k] = V::splat(x);
                 g.lo[k] = g.lo[k].min(x);
                 g.hi[k] = g.hi[k].max(x);
             }
+            g.h[i] = V::splat(geo.h[a]);
             g.h_max = g.h_max.max(geo.h[a]);
+            g.acc[i] = <I::Acc<V> as Accum<V>>::zero();
             g.len += 1;
         }
         debug_assert!(g.len >= 1 && g.len <= GROUP);
-        let per = a_per_row::<V>();
-        g.rows = g.len.div_ceil(per);
-        let low = V::lane_range(0, block_len::<V>());
-        for r in 0..g.rows {
-            let a0 = list[per * r];
-            let pair = per == 2 && per * r + 1 < g.len;
-            let a1 = if pair { list[per * r + 1] } else { a0 };
-            // a0's value in the first half, a1's in the second.
-            let get = |f: &[T]| {
-                if per == 1 {
-                    V::splat(f[a0])
-                } else {
-                    V::select(low, V::splat(f[a0]), V::splat(f[a1]))
-                }
-            };
-            g.p[r] = inter.load(get);
-            for k in 0..D {
-                g.x[r][k] = get(&geo.pos[k]);
-            }
-            g.h[r] = get(geo.h);
-            g.members[r] = if per == 1 || pair {
-                V::lane_range(0, V::LANES)
-            } else {
-                low
-            };
-            g.acc[r] = <I::Acc<V> as Accum<V>>::zero();
-        }
     }
 
     /// Whether the boxes of the group and of `blk` lie beyond reach of each
@@ -614,7 +507,7 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T,
         gap2 * T::from_f64(1.0 - BOX_SLACK) >= hm * hm
     }
 
-    /// Row `g` against the block's lanes `b`: the mask of the pairs
+    /// Member `g` against the block's lanes `b`: the mask of the pairs
     /// within reach, dx and r2.
     #[inline(always)]
     fn row(&self, g: usize, b: &BlockLanes<V, D>) -> (V::Mask, [V; D], V) {
@@ -625,14 +518,10 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T,
         }
         // No h is NaN (the lanes past an array's end hold zero).
         let hm = self.h[g].larger(b.h);
-        let mut m = V::and(r2.lt(hm * hm), b.lanes);
-        if a_per_row::<V>() > 1 {
-            m = V::and(m, self.members[g]);
-        }
-        (m, dx, r2)
+        (V::and(r2.lt(hm * hm), b.lanes), dx, r2)
     }
 
-    /// Adds `fa`, masked by `m`, to row `g`'s sums.
+    /// Adds `fa`, masked by `m`, to member `g`'s sums.
     #[inline(always)]
     fn add(&mut self, g: usize, m: V::Mask, fa: &I::Acc<V>) {
         let zero = V::splat(Default::default());
@@ -642,27 +531,10 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>> Group<T,
         }
     }
 
-    /// Member `g`'s sums, reduced over its half of its row's lanes (moved
-    /// to the first half, so an a's sums are reduced the same way in
-    /// either half: a gather's bits do not depend on how its list is cut).
+    /// Member `g`'s sums, reduced over the lanes.
     #[inline(always)]
     fn sums(&self, g: usize) -> I::Acc<T> {
-        let per = a_per_row::<V>();
-        if per == 1 {
-            return reduce::<T, V, _, _>(&self.acc[g]);
-        }
-        let (acc, second) = (&self.acc[g / per], g % per == 1);
-        let low = V::lane_range(0, block_len::<V>());
-        let mut half = <I::Acc<V> as Accum<V>>::zero();
-        for k in 0..<I::Acc<V> as Accum<V>>::LEN {
-            let v = if second {
-                acc.get(k).swap_halves()
-            } else {
-                acc.get(k)
-            };
-            half.set(k, V::select(low, v, identity::<T, V, I::Acc<V>>(k)));
-        }
-        reduce::<T, V, _, _>(&half)
+        reduce::<T, V, _, _>(&self.acc[g])
     }
 }
 
@@ -678,10 +550,10 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize> BlockLanes<V, D> {
     fn of(geo: Geometry<'_, T, D>, blk: &JBlock<T>) -> Self {
         BlockLanes {
             x: std::array::from_fn(|k| {
-                load_block::<V>(&geo.pos[k], blk.start) + V::splat(blk.shift[k])
+                load_lanes::<V>(&geo.pos[k], blk.start) + V::splat(blk.shift[k])
             }),
-            h: load_block::<V>(geo.h, blk.start),
-            lanes: block_mask::<V>(blk.count),
+            h: load_lanes::<V>(geo.h, blk.start),
+            lanes: V::lane_range(0, blk.count),
         }
     }
 }
@@ -719,7 +591,6 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
     // what testing one group's rows against it does.
     let boxed = cell_end - run.start > GROUP;
     blocks.clear();
-    let per = a_per_row::<V>();
     let own_run = Target {
         start: run.start as u32,
         end: run.end as u32,
@@ -743,32 +614,35 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
                 continue;
             }
             let bl = BlockLanes::<V, D>::of(geo, blk);
-            // Which rows have a pair within reach here (a's side: b >= a
-            // in the own run, so with its self pair).
+            // Which a have a pair within reach here (a's side: b >= a in
+            // the own run, so with its self pair).
             let row = |group: &Group<T, V, D, I>, g: usize| {
                 let (mut m, dx, r2) = group.row(g, &bl);
                 if is_own_run {
-                    m = V::and(m, from_members::<V>(g0 + per * g, blk.start));
+                    m = V::and(
+                        m,
+                        V::lane_range((g0 + g).saturating_sub(blk.start), V::LANES),
+                    );
                 }
                 (m, dx, r2)
             };
             let mut hit = 0u32;
-            for g in 0..group.rows {
+            for g in 0..gn {
                 if V::any(row(group, g).0) {
                     hit |= 1 << g;
                 }
             }
-            count.tested += group.rows as u64;
+            count.tested += gn as u64;
             if hit == 0 {
                 continue;
             }
-            let pb = inter.load(|f: &[T]| load_block::<V>(f, blk.start));
+            let pb = inter.load(|f: &[T]| load_lanes::<V>(f, blk.start));
             // b's side summed over the group, from each slot's identity.
             let mut bsum = <I::Acc<V> as Accum<V>>::zero();
             for k in 0..len {
                 bsum.set(k, b_side::<T, V, _>(&bsum, V::lane_range(0, 0), k));
             }
-            for g in 0..group.rows {
+            for g in 0..gn {
                 if hit & (1 << g) == 0 {
                     continue;
                 }
@@ -781,7 +655,10 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
                 group.add(g, m, &fa);
                 // b's side without the self pair.
                 let mb = if is_own_run {
-                    V::and(m, from_members::<V>(g0 + per * g + 1, blk.start))
+                    V::and(
+                        m,
+                        V::lane_range((g0 + g + 1).saturating_sub(blk.start), V::LANES),
+                    )
                 } else {
                     m
                 };
@@ -792,8 +669,7 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
             }
             for k in 0..len {
                 let s: &mut [T] = if blk.own { own[k] } else { &mut halo[k] };
-                let v = fold_halves::<T, V, I::Acc<V>>(bsum.get(k), k);
-                add_lanes(s, blk.offset, v, I::Acc::<V>::is_max(k));
+                add_lanes(s, blk.offset, bsum.get(k), I::Acc::<V>::is_max(k));
             }
         }
         for g in 0..gn {
@@ -831,17 +707,17 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
     for blk in blocks {
         let bl = BlockLanes::<V, D>::of(geo, blk);
         let mut hit = 0u32;
-        for g in 0..group.rows {
+        for g in 0..gn {
             if V::any(group.row(g, &bl).0) {
                 hit |= 1 << g;
             }
         }
-        count.tested += group.rows as u64;
+        count.tested += gn as u64;
         if hit == 0 {
             continue;
         }
-        let pb = inter.load(|f: &[T]| load_block::<V>(f, blk.start));
-        for g in 0..group.rows {
+        let pb = inter.load(|f: &[T]| load_lanes::<V>(f, blk.start));
+        for g in 0..gn {
             if hit & (1 << g) == 0 {
                 continue;
             }
@@ -884,7 +760,7 @@ fn segment_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
     }
 }
 
-/// Appends the j-blocks of target `t` (`block_len` b each, from its start; its
+/// Appends the j-blocks of target `t` (`LANES` b each, from its start; its
 /// shift, sink and offsets). With `boxed` false they get no boxes (an
 /// infinite one, which no group is beyond; see `segment_blocks`).
 fn target_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
@@ -897,10 +773,9 @@ fn target_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
     let inf = T::from_f64(f64::INFINITY);
     let shift = image_shift(grid, t.image);
     let (start, end) = (t.start as usize, t.end as usize);
-    let bl_len = block_len::<V>();
     let mut b = start;
     while b < end {
-        let count = (end - b).min(bl_len);
+        let count = (end - b).min(V::LANES);
         let offset = t.offset as usize + (b - start);
         blocks.push(if boxed {
             jblock::<T, V, D>(geo, b, count, shift, offset, t.own)
@@ -916,7 +791,7 @@ fn target_blocks<T: Real, V: Num<Scalar = T>, const D: usize>(
                 own: t.own,
             }
         });
-        b += bl_len;
+        b += V::LANES;
     }
 }
 

@@ -80,21 +80,6 @@ macro_rules! lanes_num {
                 a & b
             }
             #[inline(always)]
-            fn or(a: $v, b: $v) -> $v {
-                a | b
-            }
-            #[inline(always)]
-            fn swap_halves(self) -> Self {
-                // Constant indices: one lane permute.
-                let a = self.to_array();
-                <$v>::new(std::array::from_fn(|i| a[(i + $n / 2) % $n]))
-            }
-            #[inline(always)]
-            fn load_twice(s: &[$t], start: usize) -> Self {
-                let a: &[$t; $n / 2] = s[start..start + $n / 2].try_into().unwrap();
-                <$v>::new(std::array::from_fn(|i| a[i % ($n / 2)]))
-            }
-            #[inline(always)]
             fn select(m: $v, a: Self, b: Self) -> Self {
                 m.select(a, b)
             }

@@ -57,15 +57,6 @@ pub trait Num:
     fn gt(self, o: Self) -> Self::Mask;
     /// Lane-wise logical and.
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
-    /// Lane-wise logical or.
-    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
-    /// The two halves of the lanes swapped: lane i holds lane
-    /// (i + LANES / 2) % LANES (a scalar is itself).
-    fn swap_halves(self) -> Self;
-    /// `LANES / 2` contiguous values from `start` in both halves of the
-    /// lanes (the caller guarantees `start + LANES / 2 <= s.len()`; a
-    /// scalar is `s[start]`).
-    fn load_twice(s: &[Self::Scalar], start: usize) -> Self;
     /// `a` where `m` is set, else `b`.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// Sum of the lanes.
@@ -210,18 +201,6 @@ macro_rules! scalar_num {
             #[inline(always)]
             fn and(a: bool, b: bool) -> bool {
                 a && b
-            }
-            #[inline(always)]
-            fn or(a: bool, b: bool) -> bool {
-                a || b
-            }
-            #[inline(always)]
-            fn swap_halves(self) -> Self {
-                self
-            }
-            #[inline(always)]
-            fn load_twice(s: &[$t], start: usize) -> Self {
-                s[start]
             }
             #[inline(always)]
             fn select(m: bool, a: Self, b: Self) -> Self {
