@@ -8,27 +8,71 @@ use rayon::prelude::*;
 use super::pool::in_pool;
 use super::{Diagnostics, Simulation, MIN_LEN};
 use crate::error::{Error, Result};
+use crate::particles::Particles;
 use crate::real::Real;
 use crate::sums::{FixedSum, LaneParts, SumLanes, FLUSH, SUM_LANES};
 use std::sync::atomic::Ordering;
 
-/// Sums the terms of the particles `from..end` into `sums` (`terms(i)`
-/// gives those of i..i + SUM_LANES, per slot; slots from `used` on are zero and
-/// skipped), `FLUSH` particles at a time with their parts in registers
-/// ([`LaneParts`]), when every slot's unit has the float path. Returns
-/// where it stopped (the rest, fewer than `FLUSH` or all without the float
-/// path, is the caller's) and whether some chunk's parts were not finite:
-/// a term that is not, or one too large for the unit (whose sums are then
-/// not used).
+/// Particles per chunk of [`sum_chunks`].
+const CHUNK: usize = FLUSH as usize;
+
+/// The fields the diagnostics and the canary read, for the `CHUNK`
+/// particles of one chunk: sliced once per chunk, so the loop over its
+/// lanes indexes arrays of known length (no bounds check, no reload of a
+/// field's place per lane).
+struct ChunkFields<'a, T, const D: usize> {
+    mass: &'a [T; CHUNK],
+    vel: [&'a [T; CHUNK]; D],
+    u: &'a [T; CHUNK],
+    h: &'a [T; CHUNK],
+    rho: &'a [T; CHUNK],
+    pos: [&'a [T; CHUNK]; D],
+}
+
+impl<'a, T: Real, const D: usize> ChunkFields<'a, T, D> {
+    /// The chunk of particles `i..i + CHUNK`.
+    #[inline(always)]
+    fn at(i: usize, p: &'a Particles<T, D>, vel: &'a [Vec<T>; D], u: &'a [T]) -> Self {
+        let at =
+            |f: &'a [T]| -> &'a [T; CHUNK] { f[i..i + CHUNK].try_into().expect("a chunk's worth") };
+        ChunkFields {
+            mass: at(&p.mass),
+            vel: std::array::from_fn(|k| at(&vel[k])),
+            u: at(u),
+            h: at(&p.h),
+            rho: at(&p.rho),
+            pos: std::array::from_fn(|k| at(&p.pos[k])),
+        }
+    }
+}
+
+/// Lanes `j SUM_LANES..(j + 1) SUM_LANES` of a chunk's field, as f64.
 #[inline(always)]
-fn sum_chunks<const S: usize>(
+fn chunk_lanes<T: Real>(f: &[T; CHUNK], j: usize) -> SumLanes {
+    let some: &[T; SUM_LANES] = f[j * SUM_LANES..(j + 1) * SUM_LANES]
+        .try_into()
+        .expect("a lane's worth");
+    SumLanes::new(some.map(T::to_f64))
+}
+
+/// Sums the terms of the particles `from..end` into `sums`, `FLUSH`
+/// particles at a time with their parts in registers ([`LaneParts`]),
+/// when every slot's unit has the float path: `chunk(i)` gives what the
+/// terms of the chunk from particle i read, `terms(&c, j)` the terms of
+/// its lanes j (SUM_LANES particles), per slot; slots from `used` on are
+/// zero and skipped. Returns where it stopped (the rest, fewer than
+/// `FLUSH` or all without the float path, is the caller's) and whether
+/// some chunk's parts were not finite: a term that is not, or one too
+/// large for the unit (whose sums are then not used).
+#[inline(always)]
+fn sum_chunks<const S: usize, C>(
     sums: &mut [FixedSum; S],
     used: usize,
     from: usize,
     end: usize,
-    mut terms: impl FnMut(usize) -> [SumLanes; S],
+    mut chunk: impl FnMut(usize) -> C,
+    mut terms: impl FnMut(&C, usize) -> [SumLanes; S],
 ) -> (usize, bool) {
-    const CHUNK: usize = FLUSH as usize;
     let mut scale = [0.0; S];
     for (c, s) in scale.iter_mut().zip(sums.iter()).take(used) {
         match s.scale() {
@@ -40,8 +84,9 @@ fn sum_chunks<const S: usize>(
     let mut finite = SumLanes::splat(0.0);
     while i + CHUNK <= end {
         let mut parts = [LaneParts::ZERO; S];
-        for j in (i..i + CHUNK).step_by(SUM_LANES) {
-            let t = terms(j);
+        let c = chunk(i);
+        for j in 0..CHUNK / SUM_LANES {
+            let t = terms(&c, j);
             for k in 0..used {
                 parts[k].add(t[k], scale[k]);
             }
@@ -100,24 +145,36 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             let some: &[T; SUM_LANES] = f[i..i + SUM_LANES].try_into().expect("a lane's worth");
             SumLanes::new(some.map(T::to_f64))
         };
-        // The same terms for particles i..i + SUM_LANES (each lane as
-        // `terms`).
-        let terms_lanes = |i: usize| -> [SumLanes; SLOTS] {
-            let get = |f: &[T]| get(f, i);
+        // The same terms for lanes of particles (each lane as `terms`),
+        // from their m, v and u.
+        let lane_terms = |m: SumLanes, v: [SumLanes; D], u: SumLanes| -> [SumLanes; SLOTS] {
             let mut t = [SumLanes::splat(0.0); SLOTS];
-            let m = get(&p.mass);
             t[0] = m;
             let mut v2 = SumLanes::splat(0.0);
             for k in 0..D {
-                let v = get(&vel[k]);
-                t[1 + k] = m * v;
-                v2 += v * v;
+                t[1 + k] = m * v[k];
+                v2 += v[k] * v[k];
             }
             t[1 + D] = m * v2.sqrt();
             t[2 + D] = SumLanes::splat(0.5) * m * v2;
-            t[3 + D] = m * get(u);
+            t[3 + D] = m * u;
             t
         };
+        // Those of particles i..i + SUM_LANES.
+        let terms_lanes = |i: usize| -> [SumLanes; SLOTS] {
+            let get = |f: &[T]| get(f, i);
+            lane_terms(get(&p.mass), std::array::from_fn(|k| get(&vel[k])), get(u))
+        };
+        // Those of lanes j of a chunk.
+        let chunk_terms = |c: &ChunkFields<'_, T, D>, j: usize| -> [SumLanes; SLOTS] {
+            let get = |f| chunk_lanes(f, j);
+            lane_terms(
+                get(c.mass),
+                std::array::from_fn(|k| get(c.vel[k])),
+                get(c.u),
+            )
+        };
+        let chunk = |i: usize| ChunkFields::at(i, p, vel, u);
         let n = p.len();
         // Pieces of MIN_LEN particles, each a sequential loop (SUM_LANES at a
         // time) whose accumulators stay in registers.
@@ -154,21 +211,33 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             // were their terms, and only the rest is summed here.
             let mut zero = [SumLanes::splat(0.0); SLOTS];
             let mut sums = empty_in(hint);
-            // The canary and maxima of particles i..i + SUM_LANES, and their terms.
-            let mut observe = |i: usize| -> [SumLanes; SLOTS] {
-                canary += get(&p.h, i) + get(&p.rho, i);
-                for k in 0..D {
-                    canary += get(&p.pos[k], i);
-                }
-                let t = terms_lanes(i);
-                for k in 0..used {
-                    // Where a term is NaN the maximum may miss it: `zero`
-                    // does not.
-                    most[k] = most[k].fast_max(t[k].abs());
-                }
-                t
-            };
-            let (mut i, suspect) = sum_chunks(&mut sums, used, r.start, r.end, &mut observe);
+            // The canary and maxima of lanes of particles (their h, rho,
+            // positions and terms), and their terms.
+            let mut observe =
+                |h: SumLanes, rho: SumLanes, pos: [SumLanes; D], t: [SumLanes; SLOTS]| {
+                    canary += h + rho;
+                    for x in pos {
+                        canary += x;
+                    }
+                    for k in 0..used {
+                        // Where a term is NaN the maximum may miss it: `zero`
+                        // does not.
+                        most[k] = most[k].fast_max(t[k].abs());
+                    }
+                    t
+                };
+            let (mut i, suspect) = sum_chunks(
+                &mut sums,
+                used,
+                r.start,
+                r.end,
+                chunk,
+                |c: &ChunkFields<'_, T, D>, j| {
+                    let get = |f| chunk_lanes(f, j);
+                    let pos = std::array::from_fn(|k| get(c.pos[k]));
+                    observe(get(c.h), get(c.rho), pos, chunk_terms(c, j))
+                },
+            );
             let count_zero = |zero: &mut [SumLanes; SLOTS], t: &[SumLanes; SLOTS]| {
                 for k in 0..used {
                     zero[k] += t[k] * SumLanes::splat(0.0);
@@ -182,7 +251,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 }
             }
             while i + SUM_LANES <= r.end {
-                let t = observe(i);
+                let pos = std::array::from_fn(|k| get(&p.pos[k], i));
+                let t = observe(get(&p.h, i), get(&p.rho, i), pos, terms_lanes(i));
                 count_zero(&mut zero, &t);
                 for (s, t) in sums.iter_mut().zip(t).take(used) {
                     s.add_lanes(t);
@@ -262,7 +332,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                     .map(|j| {
                         let r = piece(j);
                         let mut s = empty;
-                        let (mut i, _) = sum_chunks(&mut s, used, r.start, r.end, terms_lanes);
+                        let (mut i, _) =
+                            sum_chunks(&mut s, used, r.start, r.end, chunk, chunk_terms);
                         while i + SUM_LANES <= r.end {
                             for (s, t) in s.iter_mut().zip(terms_lanes(i)) {
                                 s.add_lanes(t);
