@@ -562,9 +562,10 @@ impl<T: Real, V: Num<Scalar = T>, const D: usize> BlockLanes<V, D> {
 /// on tiles: `GROUP` consecutive a against one j-block. The cell's own
 /// pairs a < b run over `run` (the cell, possibly continued by a neighbour
 /// that follows it in memory and in Morton order), cut into j-blocks from
-/// its start, then the other cells of the half stencil (`targets`). A
-/// tile whose boxes lie beyond reach is skipped without touching its
-/// particles; in the others each a whose lanes hold a pair within reach
+/// its start, then the other cells of the half stencil (`targets`). In a
+/// cell of more than one group, a tile whose boxes lie beyond reach is
+/// skipped without touching its particles (`group` is the chunk's,
+/// refilled here); in the others each a whose lanes hold a pair within reach
 /// is evaluated. a's sums stay in registers over all its tiles and are
 /// reduced once; b's are summed over the group and added once per tile.
 /// Every sum is formed in an order fixed by the cell and its links alone
