@@ -612,16 +612,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 let end = &self.particles.step_end[owned.start as usize..owned.end as usize];
                 for (j, c) in end.chunks(CHUNK).enumerate() {
                     if c.iter().fold(false, |any, &e| any | (e == b.tick)) {
-                        // Those of the eight, without a branch per particle
-                        // (updated and inactive ones alternate
-                        // unpredictably near the shock).
                         let first = owned.start + (j * CHUNK) as u32;
-                        let (mut some, mut k) = ([0u32; CHUNK], 0);
-                        for (i, &e) in (first..).zip(c) {
-                            some[k] = i;
-                            k += (e == b.tick) as usize;
-                        }
-                        self.updating.extend_from_slice(&some[..k]);
+                        extend_where(&mut self.updating, first, c.iter().map(|&e| e == b.tick));
                     }
                 }
             }
@@ -679,24 +671,16 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // The cells' ranges are disjoint: by their starts, the candidates
         // come in index order.
         marked.sort_unstable_by_key(|&c| grid.cell_start[c as usize]);
-        // Room for all their particles first, then each written and kept
-        // unless updated: no branch per particle (updated and inactive
-        // particles alternate unpredictably near the shock).
-        let room = marked.iter().map(|&c| grid.range(c as usize).len()).sum();
+        // Each kept unless updated.
         self.ring.clear();
-        self.ring.resize(room, 0);
-        let mut kept = 0;
         for &c in marked.iter() {
             let r = grid.range(c as usize);
             // (Empty for a ghost cell: its particles are not owned.)
             let from = r.start.max(owned.start);
             let own = from..r.end.min(owned.end).max(from);
-            for (i, &e) in own.clone().zip(&p.step_end[own]) {
-                self.ring[kept] = i as u32;
-                kept += (e != tick) as usize;
-            }
+            let inactive = p.step_end[own].iter().map(|&e| e != tick);
+            extend_where(&mut self.ring, from as u32, inactive);
         }
-        self.ring.truncate(kept);
         // Of these, those with an updated particle within reach. Each
         // test reads only positions, h and steps, so the set is the same
         // for any thread count and, with the ghosts, on any rank.
@@ -783,6 +767,19 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         });
         self.stats.time_neighbours += start.elapsed().as_secs_f64();
     }
+}
+
+/// Appends to `out` the indices from `first` on whose flag is set,
+/// without a branch per index: each is written, and kept when its flag is
+/// (updated and inactive particles alternate unpredictably near a shock).
+fn extend_where(out: &mut Vec<u32>, first: u32, flags: impl ExactSizeIterator<Item = bool>) {
+    let mut kept = out.len();
+    out.resize(kept + flags.len(), 0);
+    for (i, set) in (first..).zip(flags) {
+        out[kept] = i;
+        kept += set as usize;
+    }
+    out.truncate(kept);
 }
 
 /// Particles per piece of the time-bin driver's parallel scans over all

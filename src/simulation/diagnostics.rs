@@ -46,13 +46,19 @@ impl<'a, T: Real, const D: usize> ChunkFields<'a, T, D> {
     }
 }
 
-/// Lanes `j SUM_LANES..(j + 1) SUM_LANES` of a chunk's field, as f64.
+/// `SUM_LANES` values of a field from `i`, as f64 (one bounds check, so
+/// the conversions are one vector instruction).
+#[inline(always)]
+fn lanes_at<T: Real>(f: &[T], i: usize) -> SumLanes {
+    let some: &[T; SUM_LANES] = f[i..i + SUM_LANES].try_into().expect("a lane's worth");
+    SumLanes::new(some.map(T::to_f64))
+}
+
+/// Lanes `j SUM_LANES..(j + 1) SUM_LANES` of a chunk's field, as f64 (in
+/// an array of known length: no bounds check).
 #[inline(always)]
 fn chunk_lanes<T: Real>(f: &[T; CHUNK], j: usize) -> SumLanes {
-    let some: &[T; SUM_LANES] = f[j * SUM_LANES..(j + 1) * SUM_LANES]
-        .try_into()
-        .expect("a lane's worth");
-    SumLanes::new(some.map(T::to_f64))
+    lanes_at(f, j * SUM_LANES)
 }
 
 /// Sums the terms of the particles `from..end` into `sums`, `FLUSH`
@@ -139,12 +145,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             t[3 + D] = m * u[i].to_f64();
             t
         };
-        // SUM_LANES values of a field from i, as f64 (one bounds check, so
-        // the conversions are one vector instruction).
-        let get = |f: &[T], i: usize| {
-            let some: &[T; SUM_LANES] = f[i..i + SUM_LANES].try_into().expect("a lane's worth");
-            SumLanes::new(some.map(T::to_f64))
-        };
+        let get = lanes_at::<T>;
         // The same terms for lanes of particles (each lane as `terms`),
         // from their m, v and u.
         let lane_terms = |m: SumLanes, v: [SumLanes; D], u: SumLanes| -> [SumLanes; SLOTS] {
