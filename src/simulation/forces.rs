@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::neighbours::REACH_MARGIN;
 use super::passes::Passes;
 use super::pool::in_pool;
 use super::{Simulation, StepStats, MIN_LEN, SYMMETRIC_SHARE};
@@ -23,6 +24,8 @@ impl<T: Real, const D: usize> Simulation<T, D> {
     pub(super) fn calc_forces(&mut self, dt: f64) -> Result<()> {
         self.stats = StepStats::default();
         self.engine.lane_use = Default::default();
+        // Filled by this step's density iteration where it chooses a ring.
+        self.ring_h.clear();
         let start = Instant::now();
         match self.config.density {
             DensityMethod::Summation => self.summation_density()?,
@@ -35,6 +38,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         if grad_h {
             self.update_omega();
         }
+        // A gather over the updated particles, or, where most are updated,
+        // the symmetric pass into scratch outputs (each pair of two updated
+        // particles evaluated from both sides in a gather, which gives
+        // exactly opposite forces: the pair formula is symmetric in its
+        // operations).
+        let everybody = !self.partial || SYMMETRIC_SHARE * self.stats.active > self.n_total();
+        // A gather reads 1/h and P/rho^2 (internal buffers) of the updated
+        // particles and of the neighbours within their reach: the ring,
+        // while no updated h grew past the margin the ring was chosen
+        // with. Then only theirs are derived (a sub-step costs what its
+        // particles cost); P and c (public fields) are everybody's.
+        let derive_touched = !everybody && self.dist.is_none() && self.ring_serves_forces();
         let p = &mut self.particles;
         let eos = self.config.eos;
         let n = p.len();
@@ -57,15 +72,26 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 .into_par_iter()
                 .for_each(|(pr, c, (rho, u), (hi, pr2), (h, omega))| {
                     eos.apply(rho, u, pr, c);
-                    crate::force::derive(h, rho, pr, hi, pr2);
-                    if grad_h {
-                        // The grad-h form: P / (Omega rho^2), in the same pass.
-                        for (x, &o) in pr2.iter_mut().zip(omega) {
-                            *x = T::from_f64(x.to_f64() / o.to_f64());
+                    if !derive_touched {
+                        crate::force::derive(h, rho, pr, hi, pr2);
+                        if grad_h {
+                            for (x, &o) in pr2.iter_mut().zip(omega) {
+                                *x = over_omega(*x, o);
+                            }
                         }
                     }
                 });
         });
+        if derive_touched {
+            for &i in self.updating.iter().chain(&self.ring) {
+                let i = i as usize;
+                let (h, rho, pr) = (&p.h[i..=i], &p.rho[i..=i], &p.pressure[i..=i]);
+                crate::force::derive(h, rho, pr, &mut h_inv[i..=i], &mut p_rho2[i..=i]);
+                if grad_h {
+                    p_rho2[i] = over_omega(p_rho2[i], p.omega[i]);
+                }
+            }
+        }
         if self.config.needs_flow() {
             self.update_strength(dt);
         }
@@ -75,12 +101,6 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             self.refresh_ghosts();
             self.derive_ghosts();
         }
-        // A gather over the updated particles, or, where most are updated,
-        // the symmetric pass into scratch outputs (each pair of two updated
-        // particles evaluated from both sides in a gather, which gives
-        // exactly opposite forces: the pair formula is symmetric in its
-        // operations).
-        let everybody = !self.partial || SYMMETRIC_SHARE * self.stats.active > self.n_total();
         // The pass writes into the particles' own buffers, lent to it: all
         // of them for a pass over everybody; a gather writes only the
         // updated particles' entries and leaves the others' values be.
@@ -203,6 +223,18 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         }
     }
 
+    /// Whether this step's ring holds every inactive particle the updated
+    /// particles' forces read: it was chosen with r < max(h_a, h_b)
+    /// REACH_MARGIN from their h then, and no updated h has grown past
+    /// that since (checked with a smaller factor, clear of rounding).
+    fn ring_serves_forces(&self) -> bool {
+        let h = &self.particles.h;
+        let grown = T::from_f64(0.99 * REACH_MARGIN);
+        self.ring_h.len() == self.updating.len()
+            && !self.ring_h.is_empty()
+            && (self.updating.iter().zip(&self.ring_h)).all(|(&i, &h0)| h[i as usize] <= h0 * grown)
+    }
+
     /// Lends the particles' acceleration, du/dt, d rho/dt and v_sig
     /// buffers to the force pass's outputs, or takes them back (a swap).
     fn swap_force_outputs(&mut self) {
@@ -214,4 +246,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         std::mem::swap(&mut p.drho_dt, &mut self.force_out[D + 1]);
         std::mem::swap(&mut p.v_sig, &mut self.force_out[D + 2]);
     }
+}
+
+/// P/rho^2 over Omega, the grad-h form (in f64, as the pass has it).
+#[inline(always)]
+fn over_omega<T: Real>(p_over_rho2: T, omega: T) -> T {
+    T::from_f64(p_over_rho2.to_f64() / omega.to_f64())
 }

@@ -144,6 +144,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             // same order whatever else the list holds: the bits of two
             // passes.
             merge_sorted(&self.updating, &self.ring, &mut self.active);
+            let h = &self.particles.h;
+            self.ring_h.clear();
+            self.ring_h
+                .extend(self.updating.iter().map(|&i| h[i as usize]));
         } else {
             self.active.extend_from_slice(&self.updating);
         }

@@ -154,6 +154,10 @@ pub struct Simulation<T: Real, const D: usize> {
     per_particle: Vec<T>,
     /// With bins, the inactive particles whose density is refreshed.
     ring: Vec<u32>,
+    /// The updated particles' h when this step's ring was chosen (aligned
+    /// with `updating`; empty when no ring was chosen this step): whether
+    /// the ring still holds every neighbour their forces read.
+    ring_h: Vec<T>,
     /// Per cell, a mark (scratch of `select_ring` and
     /// `retry_near_changed`).
     cell_mark: Vec<u8>,
@@ -491,6 +495,7 @@ impl<T: Real, const D: usize> Simulation<T, D> {
             spans: Default::default(),
             dts: Vec::new(),
             ring: Vec::new(),
+            ring_h: Vec::new(),
             cell_mark: Vec::new(),
             retry_changed: Vec::new(),
             retry: Vec::new(),
