@@ -140,6 +140,9 @@ pub struct CellGrid<T: Real, const D: usize> {
     moved_at: Vec<u32>,
     /// The runs of `order` (scratch of `sort_and_fill`).
     runs: Vec<crate::particles::Run>,
+    /// Per run, whether the permutation moves it in place
+    /// (`particles::kept_runs`).
+    runs_kept: Vec<bool>,
     /// The second half's scratch of the parallel permutation.
     permute_scratch: Vec<T>,
     /// `occupied` before the last `fill_ranges` (scratch).
@@ -208,6 +211,7 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             moved: Vec::new(),
             moved_at: Vec::new(),
             runs: Vec::new(),
+            runs_kept: Vec::new(),
             permute_scratch: Vec::new(),
             occupied_before: Vec::new(),
             same_occupied: false,
@@ -1033,9 +1037,11 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         }
         // The keys are spent: they hold the permuted ids meanwhile.
         crate::particles::order_runs(&self.order, &mut self.runs);
+        crate::particles::kept_runs(&self.runs, &mut self.runs_kept);
         p.permute_runs(
             &self.order,
             &self.runs,
+            &self.runs_kept,
             [scratch, &mut self.permute_scratch],
             &mut self.keys,
         );

@@ -239,6 +239,7 @@ impl<T: Real, const D: usize> Particles<T, D> {
         &mut self,
         order: &[u32],
         runs: &[Run],
+        kept: &[bool],
         scratch: [&mut Vec<T>; 2],
         id_scratch: &mut Vec<u64>,
     ) {
@@ -264,15 +265,15 @@ impl<T: Real, const D: usize> Particles<T, D> {
         crate::parallel::join(
             || {
                 for f in first.iter_mut().flatten() {
-                    copy_runs(f, runs, scratch);
+                    copy_runs(f, runs, kept, scratch);
                 }
             },
             || {
                 for f in rest.iter_mut().flatten() {
-                    copy_runs(f, runs, second);
+                    copy_runs(f, runs, kept, second);
                 }
                 for f in &mut ids {
-                    copy_runs(f, runs, id_scratch);
+                    copy_runs(f, runs, kept, id_scratch);
                 }
             },
         );
@@ -442,36 +443,61 @@ pub fn order_runs(order: &[u32], runs: &mut Vec<Run>) {
     }
 }
 
-/// `field` permuted by the order whose runs are `runs`, in place: only
-/// the windows the order moves are copied out (into `scratch`) and back,
-/// each window the smallest stretch of destinations whose sources are
-/// the same stretch (a sort after a few particles changed cell shifts a
-/// few short stretches, far apart).
-fn copy_runs<T: Copy>(field: &mut [T], runs: &[Run], scratch: &mut Vec<T>) {
-    let mut k = 0;
-    while k < runs.len() {
-        let r = runs[k];
-        if r.dst == r.src {
-            k += 1;
-            continue;
+/// Runs shorter than this go through the scratch in [`copy_runs`] (a
+/// particle that changed cell is a run of one or a few).
+const KEPT_LEN: u32 = 8;
+
+/// Per run of `runs` (in destination order), whether [`copy_runs`] moves
+/// it in place: the long runs that move, taken while their sources keep
+/// the order of their destinations (the particles that kept their cell
+/// do: a sort after a few changed cell shifts stretches of them by a few
+/// places). Once per order, for all its fields.
+pub fn kept_runs(runs: &[Run], kept: &mut Vec<bool>) {
+    kept.clear();
+    // Where the sources of the runs kept so far end.
+    let mut end = 0;
+    kept.extend(runs.iter().map(|r| {
+        let keep = r.dst != r.src && r.len >= KEPT_LEN && r.src >= end;
+        if keep {
+            end = r.src + r.len;
         }
-        // The window opens here: every destination before it holds its
-        // own source, so every source from here on is at or after `lo`.
-        let (first, lo) = (k, r.dst);
-        let mut src_end = 0;
-        loop {
-            let r = runs[k];
-            src_end = src_end.max(r.src + r.len);
-            k += 1;
-            // Closed when its sources end where its destinations do.
-            if src_end == r.dst + r.len || k == runs.len() {
-                break;
-            }
-        }
-        let hi = runs[k - 1].dst + runs[k - 1].len;
-        debug_assert_eq!(src_end, hi, "runs of a permutation");
-        permuted_into(field, &runs[first..k], scratch);
-        field[lo as usize..hi as usize].copy_from_slice(scratch);
+        keep
+    }));
+}
+
+/// `field` permuted by the order whose runs are `runs`, in place, with
+/// each long run copied once: the runs not kept (`kept`, from
+/// [`kept_runs`]) are saved into `scratch` first; then the kept ones are
+/// moved within the field, those moving down in destination order and
+/// those moving up in reverse order, so that none overwrites a source
+/// still to be read (their sources and destinations are in the same
+/// order: a run's destination can only overlap its own source or that of
+/// a run moved before it); then the saved ones are put in place. Runs
+/// that stay where they are are not touched.
+fn copy_runs<T: Copy>(field: &mut [T], runs: &[Run], kept: &[bool], scratch: &mut Vec<T>) {
+    debug_assert_eq!(runs.len(), kept.len());
+    let span = |r: &Run, at: u32| at as usize..(at + r.len) as usize;
+    let saved = |(r, &k): &(&Run, &bool)| !k && r.dst != r.src;
+    scratch.clear();
+    for (r, _) in runs.iter().zip(kept).filter(saved) {
+        scratch.extend_from_slice(&field[span(r, r.src)]);
+    }
+    for (r, _) in runs.iter().zip(kept).filter(|&(r, &k)| k && r.dst < r.src) {
+        field.copy_within(span(r, r.src), r.dst as usize);
+    }
+    for (r, _) in runs
+        .iter()
+        .zip(kept)
+        .rev()
+        .filter(|&(r, &k)| k && r.dst > r.src)
+    {
+        field.copy_within(span(r, r.src), r.dst as usize);
+    }
+    let mut at = 0;
+    for (r, _) in runs.iter().zip(kept).filter(saved) {
+        let len = r.len as usize;
+        field[span(r, r.dst)].copy_from_slice(&scratch[at..at + len]);
+        at += len;
     }
 }
 
@@ -576,22 +602,60 @@ mod tests {
             assert_eq!(few_runs(&runs, n), expect_few, "{} runs", runs.len());
             let total: u32 = runs.iter().map(|r| r.len).sum();
             assert_eq!(total as usize, n);
+            let mut kept = Vec::new();
+            kept_runs(&runs, &mut kept);
             let (mut a, mut b) = (base.clone(), base.clone());
             a.permute_with(&order, &mut Vec::new(), &mut Vec::new());
             b.permute_runs(
                 &order,
                 &runs,
+                &kept,
                 [&mut Vec::new(), &mut Vec::new()],
                 &mut Vec::new(),
             );
             assert_eq!(a, b);
             // And the runs path itself, whatever their number.
             let mut c = base.clone();
-            c.for_each_real_field(|_, f| copy_runs(f, &runs, &mut Vec::new()));
-            copy_runs(&mut c.id, &runs, &mut Vec::new());
-            copy_runs(&mut c.step_begin, &runs, &mut Vec::new());
-            copy_runs(&mut c.step_end, &runs, &mut Vec::new());
+            c.for_each_real_field(|_, f| copy_runs(f, &runs, &kept, &mut Vec::new()));
+            copy_runs(&mut c.id, &runs, &kept, &mut Vec::new());
+            copy_runs(&mut c.step_begin, &runs, &kept, &mut Vec::new());
+            copy_runs(&mut c.step_end, &runs, &kept, &mut Vec::new());
             assert_eq!(a, c);
+        }
+    }
+
+    /// The in-place copy of runs gives the gather's permutation for orders
+    /// made of stretches moved up and down, long and short, crossing each
+    /// other: those a sort after some particles changed cell makes, and
+    /// worse.
+    #[test]
+    fn runs_moved_in_place_are_the_permutation() {
+        let n = 3000usize;
+        let base: Vec<u64> = (0..n as u64).map(|i| i * 7 + 1).collect();
+        let mut x = 99u64;
+        let mut next = |m: usize| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) as usize % m
+        };
+        for case in 0..300 {
+            let mut order: Vec<u32> = (0..n as u32).collect();
+            for _ in 0..1 + case % 12 {
+                let len = 1 + next(if case % 3 == 0 { 400 } else { 20 });
+                let from = next(n - len);
+                let piece: Vec<u32> = order.drain(from..from + len).collect();
+                let to = next(order.len() + 1);
+                order.splice(to..to, piece);
+            }
+            let mut runs = Vec::new();
+            order_runs(&order, &mut runs);
+            let mut kept = Vec::new();
+            kept_runs(&runs, &mut kept);
+            let want: Vec<u64> = order.iter().map(|&o| base[o as usize]).collect();
+            let mut got = base.clone();
+            copy_runs(&mut got, &runs, &kept, &mut Vec::new());
+            assert_eq!(got, want, "case {case}");
         }
     }
 
