@@ -23,6 +23,7 @@ import sys
 
 IDLE = ('sched_yield', 'find_work', 'wait_until', 'steal', 'crossbeam',
         'rayon_core::sleep', 'futex', '__schedule', 'yield_now')
+HEADER = re.compile(r'^\s*\d+\s+[\d.]+:')
 WORK = re.compile(r'simd_sph|try_fold|call_mut|fold|mem(move|set|cpy)|sort')
 PLUMBING = re.compile(r'call_mut|closure|rayon|core::|alloc::|std::|FnOnce|crossbeam|parallel::'
                       r'|pieces_into|each_chunk|in_pool|run_in|erased|try_fold|fold|Iterator')
@@ -48,7 +49,9 @@ def main():
     for line in open(path, errors='replace'):
         if not line.strip():
             continue
-        if not line[0].isspace():
+        # A sample's first line: the thread id (perf pads it with spaces)
+        # and the time; its frames follow, indented further.
+        if HEADER.match(line):
             if cur:
                 samples.append((cur[0], cur[1], stack))
             parts = line.split()
