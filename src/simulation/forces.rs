@@ -49,7 +49,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         // while no updated h grew past the margin the ring was chosen
         // with. Then only theirs are derived (a sub-step costs what its
         // particles cost); P and c (public fields) are everybody's.
-        let derive_touched = !everybody && self.dist.is_none() && self.ring_serves_forces();
+        // (Where they are a good share of all, the plain loop over everybody
+        // costs less than one over their indices: it runs on lanes.)
+        let touched = self.updating.len() + self.ring.len();
+        let derive_touched = !everybody
+            && self.dist.is_none()
+            && touched * DERIVE_SHARE < self.particles.len()
+            && self.ring_serves_forces();
         let p = &mut self.particles;
         let eos = self.config.eos;
         let n = p.len();
@@ -83,13 +89,17 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 });
         });
         if derive_touched {
+            let one = T::from_f64(1.0);
             for &i in self.updating.iter().chain(&self.ring) {
                 let i = i as usize;
-                let (h, rho, pr) = (&p.h[i..=i], &p.rho[i..=i], &p.pressure[i..=i]);
-                crate::force::derive(h, rho, pr, &mut h_inv[i..=i], &mut p_rho2[i..=i]);
-                if grad_h {
-                    p_rho2[i] = over_omega(p_rho2[i], p.omega[i]);
-                }
+                // As `force::derive` has them.
+                h_inv[i] = one / p.h[i];
+                let pr2 = p.pressure[i] / (p.rho[i] * p.rho[i]);
+                p_rho2[i] = if grad_h {
+                    over_omega(pr2, p.omega[i])
+                } else {
+                    pr2
+                };
             }
         }
         if self.config.needs_flow() {
@@ -247,6 +257,13 @@ impl<T: Real, const D: usize> Simulation<T, D> {
         std::mem::swap(&mut p.v_sig, &mut self.force_out[D + 2]);
     }
 }
+
+/// 1/h and P/rho^2 are derived for the updated particles and their ring
+/// alone where these are fewer than one particle in this many
+/// (callgrind, README job to t = 0.03, where they are about a third: the
+/// loop over their indices took 25 M instructions more than the one over
+/// everybody on lanes).
+const DERIVE_SHARE: usize = 8;
 
 /// P/rho^2 over Omega, the grad-h form (in f64, as the pass has it).
 #[inline(always)]
