@@ -478,9 +478,20 @@ fn copy_runs<T: Copy>(field: &mut [T], runs: &[Run], kept: &[bool], scratch: &mu
     debug_assert_eq!(runs.len(), kept.len());
     let span = |r: &Run, at: u32| at as usize..(at + r.len) as usize;
     let saved = |(r, &k): &(&Run, &bool)| !k && r.dst != r.src;
-    scratch.clear();
+    // The scratch keeps its length (at least what is saved): the callers
+    // lend buffers of N (P/rho^2 of the force pass, the sort's keys) that
+    // would otherwise be cleared to N again, a memset of every particle.
+    let mut at = 0;
     for (r, _) in runs.iter().zip(kept).filter(saved) {
-        scratch.extend_from_slice(&field[span(r, r.src)]);
+        let from = &field[span(r, r.src)];
+        match scratch.get_mut(at..at + from.len()) {
+            Some(to) => to.copy_from_slice(from),
+            None => {
+                scratch.truncate(at);
+                scratch.extend_from_slice(from);
+            }
+        }
+        at += from.len();
     }
     for (r, _) in runs.iter().zip(kept).filter(|&(r, &k)| k && r.dst < r.src) {
         field.copy_within(span(r, r.src), r.dst as usize);
@@ -493,7 +504,7 @@ fn copy_runs<T: Copy>(field: &mut [T], runs: &[Run], kept: &[bool], scratch: &mu
     {
         field.copy_within(span(r, r.src), r.dst as usize);
     }
-    let mut at = 0;
+    at = 0;
     for (r, _) in runs.iter().zip(kept).filter(saved) {
         let len = r.len as usize;
         field[span(r, r.dst)].copy_from_slice(&scratch[at..at + len]);
