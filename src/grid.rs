@@ -979,6 +979,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
             self.same_occupied = true;
             return false;
         }
+        // Few changed cell (a sub-step): the order from the cells' keys
+        // looked up where the merge reads them, without writing every
+        // particle's key first.
+        if self.merge_moved() {
+            return self.permute_and_fill(p, scratch);
+        }
         let mut keys = std::mem::take(&mut self.keys);
         keys.resize(n, 0);
         let (cells, table) = (&self.cell_of, &self.cell_key);
@@ -1025,16 +1031,20 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
                         *k = (*k << 32) | i;
                     }
                 });
-            if !self.merge_moved() {
-                self.keys.par_sort_unstable();
-                self.keys
-                    .par_iter()
-                    .map(|&k| k as u32)
-                    .collect_into_vec(&mut self.order);
-            }
+            self.keys.par_sort_unstable();
+            self.keys
+                .par_iter()
+                .map(|&k| k as u32)
+                .collect_into_vec(&mut self.order);
         } else {
             morton::sort_order(&self.keys, &mut self.pairs, &mut self.order);
         }
+        self.permute_and_fill(p, scratch)
+    }
+
+    /// The particles and their cells permuted by `order`, and the cells'
+    /// ranges; true (something moved).
+    fn permute_and_fill(&mut self, p: &mut Particles<T, D>, scratch: &mut Vec<T>) -> bool {
         // The keys are spent: they hold the permuted ids meanwhile.
         crate::particles::order_runs(&self.order, &mut self.runs);
         crate::particles::kept_runs(&self.runs, &mut self.runs_kept);
@@ -1056,21 +1066,28 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         true
     }
 
-    /// The sort's order from the packed keys (key << 32 | index) when few
-    /// particles changed cell since the last sort: the others are still in
-    /// key order, so the order is theirs with the changed ones' (sorted)
-    /// inserted where they belong (the packed keys are distinct: the one
-    /// order a full sort gives, in a pass over N instead of a sort of N).
-    /// False, with `order` not set, when the particles that kept their cell
-    /// are out of key order (a new plan numbers the cells anew) or too
-    /// many changed cell.
+    /// The sort's order when few particles changed cell since the last
+    /// sort: the others are still in key order, so the order is theirs
+    /// with the changed ones' (sorted) inserted where they belong, by the
+    /// packed keys (key << 32 | index, distinct: the one order a full sort
+    /// gives, in a pass over N instead of a sort of N), each looked up
+    /// from its cell where it is read (no pass writes every particle's
+    /// key). False, with `order` not set, when the particles that kept
+    /// their cell are out of key order (a new plan numbers the cells
+    /// anew), too many changed cell, or a key does not fit in 32 bits.
     fn merge_moved(&mut self) -> bool {
         const PIECE: usize = 64;
-        let n = self.keys.len();
+        let n = self.cell_of.len();
         if self.cell_start.is_empty() || self.sorted_cells.len() != n {
             return false;
         }
-        let (keys, now, before) = (&self.keys, &self.cell_of, &self.sorted_cells);
+        let (now, before, table) = (&self.cell_of, &self.sorted_cells, &self.cell_key);
+        // A particle's packed key (key << 32 | index), None where its cell's
+        // key does not fit in 32 bits (then the full sort's path decides).
+        let key = |i: usize| {
+            let k = table[now[i] as usize];
+            (k < 1 << 32).then_some((k << 32) | i as u64)
+        };
         // The particles that changed cell, in index order (pieces compared
         // whole first: most hold none). The scratch gets room for the most
         // it takes, so a steady step allocates nothing.
@@ -1089,7 +1106,12 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let moved = &mut self.moved;
         moved.clear();
         moved.reserve(n / 8 + PIECE);
-        moved.extend(at.iter().map(|&i| keys[i as usize]));
+        for &i in at.iter() {
+            match key(i as usize) {
+                Some(k) => moved.push(k),
+                None => return false,
+            }
+        }
         moved.sort_unstable();
         let order = &mut self.order;
         order.clear();
@@ -1097,21 +1119,37 @@ impl<T: Real, const D: usize> CellGrid<T, D> {
         let mut j = 0;
         let mut last = None;
         let mut start = 0;
-        // Each run of particles between two that changed cell.
+        // Each run of particles between two that changed cell: in order
+        // when their cells' keys do not decrease (the indices increase).
         for end in at.iter().map(|&i| i as usize).chain([n]) {
-            let run = &keys[start..end];
-            if let (Some(&first), Some(&top)) = (run.first(), run.last()) {
-                let ordered = run.windows(2).fold(true, |ok, w| ok & (w[0] < w[1]));
+            if start < end {
+                let cells = &now[start..end];
+                let ordered = cells.windows(2).fold(true, |ok, w| {
+                    ok & (table[w[0] as usize] <= table[w[1] as usize])
+                });
+                let (Some(first), Some(top)) = (key(start), key(end - 1)) else {
+                    return false;
+                };
                 if !ordered || last.is_some_and(|l| l > first) {
                     return false;
                 }
                 last = Some(top);
                 let mut from = start;
                 while j < moved.len() && moved[j] < top {
-                    let place = from + keys[from..end].partition_point(|&k| k < moved[j]);
-                    order.extend(from as u32..place as u32);
+                    // The first place in from..end whose key is not below
+                    // the moved one's (the keys there are in order).
+                    let (mut lo, mut hi) = (from, end);
+                    while lo < hi {
+                        let mid = lo + (hi - lo) / 2;
+                        if key(mid).is_some_and(|k| k < moved[j]) {
+                            lo = mid + 1;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    order.extend(from as u32..lo as u32);
                     order.push(moved[j] as u32);
-                    (from, j) = (place, j + 1);
+                    (from, j) = (lo, j + 1);
                 }
                 order.extend(from as u32..end as u32);
             }
