@@ -137,11 +137,15 @@ impl<'a, T: Real, const D: usize, K: Kernel> Force<'a, T, D, K> {
 /// 1/h and P/rho^2 of every particle, for [`Force::with_derived`]: two
 /// divisions per particle instead of two per pair and lane.
 pub fn derive<T: Real>(h: &[T], rho: &[T], pressure: &[T], h_inv: &mut [T], p_over_rho2: &mut [T]) {
-    let one = T::from_f64(1.0);
     for i in 0..h.len() {
-        h_inv[i] = one / h[i];
-        p_over_rho2[i] = pressure[i] / (rho[i] * rho[i]);
+        (h_inv[i], p_over_rho2[i]) = derived(h[i], rho[i], pressure[i]);
     }
+}
+
+/// 1/h and P/rho^2 of one particle (what [`derive`] gives each).
+#[inline(always)]
+pub fn derived<T: Real>(h: T, rho: T, pressure: T) -> (T, T) {
+    (T::from_f64(1.0) / h, pressure / (rho * rho))
 }
 
 /// What the force pair needs of a particle.

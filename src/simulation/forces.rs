@@ -89,12 +89,10 @@ impl<T: Real, const D: usize> Simulation<T, D> {
                 });
         });
         if derive_touched {
-            let one = T::from_f64(1.0);
             for &i in self.updating.iter().chain(&self.ring) {
                 let i = i as usize;
-                // As `force::derive` has them.
-                h_inv[i] = one / p.h[i];
-                let pr2 = p.pressure[i] / (p.rho[i] * p.rho[i]);
+                let pr2;
+                (h_inv[i], pr2) = crate::force::derived(p.h[i], p.rho[i], p.pressure[i]);
                 p_rho2[i] = if grad_h {
                     over_omega(pr2, p.omega[i])
                 } else {
