@@ -686,23 +686,25 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
 
 /// Gather sums of the particles `members` of one cell (at most `GROUP`, any
 /// of its particles) on tiles over the j-blocks of its neighbour segments
-/// (see [`merge_targets`]), a's side only, written to `out` (a row of
-/// `Acc::LEN` per particle). Each a's sum runs over the same j-blocks in
+/// (see [`merge_targets`]), a's side only, written to `out` (the members
+/// are entries `first..` of the piece's list). Each a's sum runs over the same j-blocks in
 /// the same order whichever group it is in, so the result does not depend
 /// on how the list is cut. `group` is the piece's, refilled here.
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
     geo: Geometry<'_, T, D>,
     inter: &I,
     blocks: &[JBlock<T>],
     members: &[u32],
     group: &mut Group<T, V, D, I>,
-    out: &mut [T],
+    out: &mut Sink<'_, T>,
+    first: usize,
     count: &mut LaneUse,
 ) {
     let len = <I::Acc<V> as Accum<V>>::LEN;
     let gn = members.len();
-    debug_assert!(gn <= GROUP && out.len() == gn * len);
+    debug_assert!(gn <= GROUP);
     group.fill(inter, geo, members.iter().map(|&a| a as usize));
     // (The blocks have no boxes: see `segment_blocks`.)
     for blk in blocks {
@@ -729,12 +731,32 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
             group.add(g, m, &fa);
         }
     }
-    for (g, row) in out.chunks_mut(len).enumerate() {
+    for (g, &a) in members.iter().enumerate() {
         let sums = group.sums(g);
-        for (k, x) in row.iter_mut().enumerate() {
-            *x = sums.get(k);
+        match out {
+            Sink::Rows(rows) => {
+                let row = &mut rows[(first + g) * len..(first + g + 1) * len];
+                for (k, x) in row.iter_mut().enumerate() {
+                    *x = sums.get(k);
+                }
+            }
+            Sink::Slots(own, base) => {
+                let i = a as usize - *base;
+                for (k, o) in own.iter_mut().enumerate().take(len) {
+                    o[i] = sums.get(k);
+                }
+            }
         }
     }
+}
+
+/// Where a gather piece writes its entries' sums: rows of `Acc::LEN` in
+/// list order (copied into the outputs after the pieces), or straight into
+/// the output slots at the entries' indices (slots that start at particle
+/// `base`: a piece of an ascending list owns that range of them).
+enum Sink<'a, T> {
+    Rows(&'a mut [T]),
+    Slots([&'a mut [T]; MAX_SLOTS], usize),
 }
 
 /// The j-blocks of `segments` for a gather (offsets unused: a gather
@@ -905,45 +927,76 @@ fn slots<T>(out: &mut [Vec<T>]) -> [&mut [T]; MAX_SLOTS] {
     own
 }
 
-/// Runs `f(list, buf, scratch)` on `scratch.len()` near-equal pieces of
-/// `list`, with the matching `len`-wide pieces of `buf`, in parallel by
-/// halves; each piece has its own scratch entry. Then each piece copies
-/// its results into `out` at its entries' indices, in the same task when
-/// the list ascends (the pieces then own disjoint index ranges of `out`,
-/// split off safely), else all of them after the pieces.
-fn each_piece<T: Send + Copy, S: Send>(
+/// Runs `f(list, sink, scratch)` on `scratch.len()` near-equal pieces of
+/// `list`, in parallel by halves; each piece has its own scratch entry.
+/// When the list ascends, the pieces own disjoint index ranges of `out`
+/// (split off safely) and write their entries' sums there; else each
+/// writes rows to its piece of `buf` (`len` per entry), copied into `out`
+/// at the entries' indices after all of them.
+fn each_piece<T: Send + Copy + Default, S: Send>(
     list: &[u32],
-    buf: &mut [T],
+    buf: &mut Vec<T>,
     len: usize,
     out: &mut [Vec<T>],
     scratch: &mut [S],
-    f: &(impl Fn(&[u32], &mut [T], &mut S) + Sync),
+    f: &(impl Fn(&[u32], &mut Sink<'_, T>, &mut S) + Sync),
 ) {
     if list.windows(2).all(|w| w[0] < w[1]) {
-        pieces_into(list, 0, buf, len, slots(out), len, scratch, f);
+        slots_into(list, 0, slots(out), len, scratch, f);
     } else {
-        pieces_into(list, 0, buf, len, Default::default(), 0, scratch, f);
-        copy_out(list, 0, buf, len, &mut slots(out), len);
+        // Every entry is written by the pieces: grown, not cleared.
+        let need = list.len() * len;
+        if buf.len() < need {
+            buf.resize(need, T::default());
+        }
+        rows_into(list, &mut buf[..need], len, scratch, f);
+        copy_out(list, &buf[..need], len, &mut slots(out));
     }
 }
 
-/// `each_piece`'s halving: `own` are the first `copy` output slots from
-/// index `base` on (none to copy when `copy` is 0).
-#[allow(clippy::too_many_arguments)]
-fn pieces_into<T: Send + Copy, S: Send>(
+/// `each_piece`'s halving for an ascending list: `own` are the output
+/// slots from index `base` on.
+fn slots_into<T: Send + Copy, S: Send>(
     list: &[u32],
     base: usize,
-    buf: &mut [T],
-    len: usize,
     mut own: [&mut [T]; MAX_SLOTS],
-    copy: usize,
+    len: usize,
     scratch: &mut [S],
-    f: &(impl Fn(&[u32], &mut [T], &mut S) + Sync),
+    f: &(impl Fn(&[u32], &mut Sink<'_, T>, &mut S) + Sync),
 ) {
     if scratch.len() <= 1 {
         if let Some(s) = scratch.first_mut() {
-            f(list, buf, s);
-            copy_out(list, base, buf, len, &mut own, copy);
+            f(list, &mut Sink::Slots(own, base), s);
+        }
+        return;
+    }
+    let mid = scratch.len() / 2;
+    let cut = list.len() * mid / scratch.len();
+    let (l0, l1) = list.split_at(cut);
+    let (s0, s1) = scratch.split_at_mut(mid);
+    // The right half's indices start at its first entry's (ascending).
+    let at = l1.first().map_or(base, |&a| a as usize);
+    let mut right: [&mut [T]; MAX_SLOTS] = Default::default();
+    for (l, r) in own.iter_mut().zip(right.iter_mut()).take(len) {
+        (*l, *r) = std::mem::take(l).split_at_mut(at - base);
+    }
+    crate::parallel::join(
+        || slots_into(l0, base, own, len, s0, f),
+        || slots_into(l1, at, right, len, s1, f),
+    );
+}
+
+/// `each_piece`'s halving into rows: each piece's rows of `buf`.
+fn rows_into<T: Send + Copy, S: Send>(
+    list: &[u32],
+    buf: &mut [T],
+    len: usize,
+    scratch: &mut [S],
+    f: &(impl Fn(&[u32], &mut Sink<'_, T>, &mut S) + Sync),
+) {
+    if scratch.len() <= 1 {
+        if let Some(s) = scratch.first_mut() {
+            f(list, &mut Sink::Rows(buf), s);
         }
         return;
     }
@@ -952,31 +1005,18 @@ fn pieces_into<T: Send + Copy, S: Send>(
     let (l0, l1) = list.split_at(cut);
     let (b0, b1) = buf.split_at_mut(cut * len);
     let (s0, s1) = scratch.split_at_mut(mid);
-    // The right half's indices start at its first entry's (ascending).
-    let at = l1.first().map_or(base, |&a| a as usize);
-    let mut right: [&mut [T]; MAX_SLOTS] = Default::default();
-    for (l, r) in own.iter_mut().zip(right.iter_mut()).take(copy) {
-        (*l, *r) = std::mem::take(l).split_at_mut(at - base);
-    }
     crate::parallel::join(
-        || pieces_into(l0, base, b0, len, own, copy, s0, f),
-        || pieces_into(l1, at, b1, len, right, copy, s1, f),
+        || rows_into(l0, b0, len, s0, f),
+        || rows_into(l1, b1, len, s1, f),
     );
 }
 
-/// The first `copy` slots of each entry's `len`-wide row of `buf` into
-/// `own` (slots that start at index `base`), at the entry's index.
-fn copy_out<T: Copy>(
-    list: &[u32],
-    base: usize,
-    buf: &[T],
-    len: usize,
-    own: &mut [&mut [T]; MAX_SLOTS],
-    copy: usize,
-) {
+/// Each entry's `len`-wide row of `buf` into the slots `own`, at the
+/// entry's index.
+fn copy_out<T: Copy>(list: &[u32], buf: &[T], len: usize, own: &mut [&mut [T]; MAX_SLOTS]) {
     for (&a, row) in list.iter().zip(buf.chunks(len.max(1))) {
-        for (o, &x) in own.iter_mut().zip(row).take(copy) {
-            o[a as usize - base] = x;
+        for (o, &x) in own.iter_mut().zip(row) {
+            o[a as usize] = x;
         }
     }
 }
@@ -1235,6 +1275,7 @@ pub struct Engine<T> {
     pub schedule: Schedule,
     /// Per chunk (at least as many as the schedule has).
     chunks: Vec<ChunkScratch<T>>,
+    /// The rows of a gather over a list that does not ascend.
     gather_buf: Vec<T>,
     /// Per piece of a gather.
     segments: Vec<GatherScratch<T>>,
@@ -1387,11 +1428,6 @@ impl<T: Real> Engine<T> {
         for o in out.iter_mut() {
             o.resize(geo.h.len(), zero);
         }
-        // Every entry is written by the pieces: grown, not cleared.
-        let need = list.len() * len;
-        if self.gather_buf.len() < need {
-            self.gather_buf.resize(need, zero);
-        }
         // A few pieces per thread (each particle's sum is its own, so the
         // split does not change the result).
         let pieces = pieces_for(list.len(), GATHER_MIN_PIECE);
@@ -1400,7 +1436,7 @@ impl<T: Real> Engine<T> {
         }
         self.visited.cover(grid, list);
         let visited = &self.visited;
-        let piece = |list: &[u32], buf: &mut [T], scratch: &mut GatherScratch<T>| {
+        let piece = |list: &[u32], sink: &mut Sink<'_, T>, scratch: &mut GatherScratch<T>| {
             let GatherScratch { blocks, count } = scratch;
             *count = LaneUse::default();
             let mut group = Group::<T, V, D, I>::empty(inter);
@@ -1427,7 +1463,8 @@ impl<T: Real> Engine<T> {
                     blocks,
                     &list[i..j],
                     &mut group,
-                    &mut buf[i * len..j * len],
+                    sink,
+                    i,
                     count,
                 );
                 i = j;
@@ -1435,7 +1472,7 @@ impl<T: Real> Engine<T> {
         };
         each_piece(
             list,
-            &mut self.gather_buf[..need],
+            &mut self.gather_buf,
             len,
             out,
             &mut self.segments[..pieces],
