@@ -687,9 +687,10 @@ fn symmetric_cell<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T,
 /// Gather sums of the particles `members` of one cell (at most `GROUP`, any
 /// of its particles) on tiles over the j-blocks of its neighbour segments
 /// (see [`merge_targets`]), a's side only, written to `out` (the members
-/// are entries `first..` of the piece's list). Each a's sum runs over the same j-blocks in
-/// the same order whichever group it is in, so the result does not depend
-/// on how the list is cut. `group` is the piece's, refilled here.
+/// are entries `first..` of the piece's list). Each a's sum runs over the
+/// same j-blocks in the same order whichever group it is in, so the result
+/// does not depend on how the list is cut. `group` is the piece's,
+/// refilled here.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D>>(
