@@ -707,29 +707,48 @@ fn gather_group<T: Real, V: Num<Scalar = T>, const D: usize, I: Interaction<T, D
     let gn = members.len();
     debug_assert!(gn <= GROUP);
     group.fill(inter, geo, members.iter().map(|&a| a as usize));
+    // Member g's row against b's lanes `pb`, with its mask and distances.
+    let evaluate = |group: &mut Group<T, V, D, I>,
+                    count: &mut LaneUse,
+                    g: usize,
+                    pb: &I::P<V>,
+                    (m, dx, r2): (V::Mask, [V; D], V)| {
+        count.evaluated += V::LANES as u64;
+        count.within += V::count(m) as u64;
+        let fa = inter.pair(&group.p[g], pb, dx, r2).0;
+        group.add(g, m, &fa);
+    };
     // (The blocks have no boxes: see `segment_blocks`.)
     for blk in blocks {
         let bl = BlockLanes::<V, D>::of(geo, blk);
+        count.tested += gn as u64;
+        if gn == 1 {
+            // One member (the usual gather group with time bins): its
+            // row's distances serve the test and the pair.
+            let row = group.row(0, &bl);
+            if V::any(row.0) {
+                let pb = inter.load(|f: &[T]| load_lanes::<V>(f, blk.start));
+                evaluate(group, count, 0, &pb, row);
+            }
+            continue;
+        }
         let mut hit = 0u32;
         for g in 0..gn {
             if V::any(group.row(g, &bl).0) {
                 hit |= 1 << g;
             }
         }
-        count.tested += gn as u64;
         if hit == 0 {
             continue;
         }
         let pb = inter.load(|f: &[T]| load_lanes::<V>(f, blk.start));
         for g in 0..gn {
-            if hit & (1 << g) == 0 {
-                continue;
+            if hit & (1 << g) != 0 {
+                // Recomputed rather than kept: cheaper than spilling
+                // GROUP distance vectors.
+                let row = group.row(g, &bl);
+                evaluate(group, count, g, &pb, row);
             }
-            let (m, dx, r2) = group.row(g, &bl);
-            count.evaluated += V::LANES as u64;
-            count.within += V::count(m) as u64;
-            let fa = inter.pair(&group.p[g], &pb, dx, r2).0;
-            group.add(g, m, &fa);
         }
     }
     for (g, &a) in members.iter().enumerate() {
