@@ -779,6 +779,29 @@ enum Sink<'a, T> {
     Slots([&'a mut [T]; MAX_SLOTS], usize),
 }
 
+impl<'a, T> Sink<'a, T> {
+    /// The sinks of the entries before `cut` and of those from it on
+    /// (`at`: the index of entry `cut`, if there is one; `len` slots).
+    fn split(self, cut: usize, at: Option<usize>, len: usize) -> (Self, Self) {
+        match self {
+            Sink::Rows(rows) => {
+                let (l, r) = rows.split_at_mut(cut * len);
+                (Sink::Rows(l), Sink::Rows(r))
+            }
+            Sink::Slots(mut own, base) => {
+                // The right half's indices start at its first entry's
+                // (the list ascends).
+                let at = at.unwrap_or(base);
+                let mut right: [&mut [T]; MAX_SLOTS] = Default::default();
+                for (l, r) in own.iter_mut().zip(right.iter_mut()).take(len) {
+                    (*l, *r) = std::mem::take(l).split_at_mut(at - base);
+                }
+                (Sink::Slots(own, base), Sink::Slots(right, at))
+            }
+        }
+    }
+}
+
 /// The j-blocks of `segments` for a gather (offsets unused: a gather
 /// writes no b side), without boxes: a gather's group holds the few
 /// listed particles of one cell, whose rows' own distance masks cost less
@@ -962,31 +985,30 @@ fn each_piece<T: Send + Copy + Default, S: Send>(
     f: &(impl Fn(&[u32], &mut Sink<'_, T>, &mut S) + Sync),
 ) {
     if list.windows(2).all(|w| w[0] < w[1]) {
-        slots_into(list, 0, slots(out), len, scratch, f);
+        pieces_into(list, Sink::Slots(slots(out), 0), len, scratch, f);
     } else {
         // Every entry is written by the pieces: grown, not cleared.
         let need = list.len() * len;
         if buf.len() < need {
             buf.resize(need, T::default());
         }
-        rows_into(list, &mut buf[..need], len, scratch, f);
+        pieces_into(list, Sink::Rows(&mut buf[..need]), len, scratch, f);
         copy_out(list, &buf[..need], len, &mut slots(out));
     }
 }
 
-/// `each_piece`'s halving for an ascending list: `own` are the output
-/// slots from index `base` on.
-fn slots_into<T: Send + Copy, S: Send>(
+/// `each_piece`'s halving: each half of the pieces gets its half of the
+/// list and of the sink.
+fn pieces_into<T: Send + Copy, S: Send>(
     list: &[u32],
-    base: usize,
-    mut own: [&mut [T]; MAX_SLOTS],
+    mut sink: Sink<'_, T>,
     len: usize,
     scratch: &mut [S],
     f: &(impl Fn(&[u32], &mut Sink<'_, T>, &mut S) + Sync),
 ) {
     if scratch.len() <= 1 {
         if let Some(s) = scratch.first_mut() {
-            f(list, &mut Sink::Slots(own, base), s);
+            f(list, &mut sink, s);
         }
         return;
     }
@@ -994,40 +1016,10 @@ fn slots_into<T: Send + Copy, S: Send>(
     let cut = list.len() * mid / scratch.len();
     let (l0, l1) = list.split_at(cut);
     let (s0, s1) = scratch.split_at_mut(mid);
-    // The right half's indices start at its first entry's (ascending).
-    let at = l1.first().map_or(base, |&a| a as usize);
-    let mut right: [&mut [T]; MAX_SLOTS] = Default::default();
-    for (l, r) in own.iter_mut().zip(right.iter_mut()).take(len) {
-        (*l, *r) = std::mem::take(l).split_at_mut(at - base);
-    }
+    let (k0, k1) = sink.split(cut, l1.first().map(|&a| a as usize), len);
     crate::parallel::join(
-        || slots_into(l0, base, own, len, s0, f),
-        || slots_into(l1, at, right, len, s1, f),
-    );
-}
-
-/// `each_piece`'s halving into rows: each piece's rows of `buf`.
-fn rows_into<T: Send + Copy, S: Send>(
-    list: &[u32],
-    buf: &mut [T],
-    len: usize,
-    scratch: &mut [S],
-    f: &(impl Fn(&[u32], &mut Sink<'_, T>, &mut S) + Sync),
-) {
-    if scratch.len() <= 1 {
-        if let Some(s) = scratch.first_mut() {
-            f(list, &mut Sink::Rows(buf), s);
-        }
-        return;
-    }
-    let mid = scratch.len() / 2;
-    let cut = list.len() * mid / scratch.len();
-    let (l0, l1) = list.split_at(cut);
-    let (b0, b1) = buf.split_at_mut(cut * len);
-    let (s0, s1) = scratch.split_at_mut(mid);
-    crate::parallel::join(
-        || rows_into(l0, b0, len, s0, f),
-        || rows_into(l1, b1, len, s1, f),
+        || pieces_into(l0, k0, len, s0, f),
+        || pieces_into(l1, k1, len, s1, f),
     );
 }
 
